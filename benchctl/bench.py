@@ -1,0 +1,110 @@
+"""Bench configuration (configs/*.yaml): *where* the device is and the bench's physics.
+
+A bench config names a pyserial port URL (``/dev/ttyUSB0``, ``rfc2217://host:port``,
+``socket://host:port``, ``hwgrep://…`` or ``sim://…``) with its serial parameters, and a
+*profile*: the clocks and bit times that the planner, the simulator and the report use to
+predict frame rates, update rates and beats (see :mod:`benchctl.timing`).
+
+``simulator:`` is an opaque section that only the simulated device reads (through the
+``sim://?config=…`` URL); nothing outside :mod:`benchctl.sim` interprets it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class PerAxis(_Strict):
+    """A value per sensor axis."""
+
+    x: float
+    y: float
+    z: float
+
+    def get(self, axis: str) -> float:
+        return float(getattr(self, axis))
+
+
+class McuProfile(_Strict):
+    """STM32F103 timing as the PC sees it. Clocks in Hz, bit counts in UART bit times."""
+
+    usart_clock_hz: float = Field(72e6, gt=0, description="USART1 kernel clock (APB2), Hz")
+    spi_clock_source_hz: float = Field(72e6, gt=0, description="SPI1 kernel clock (APB2), Hz")
+    byte_bits: float = Field(10.0, gt=0, description="bit times of one 8N1 character")
+    tc_idle_bits: float = Field(
+        1.1, ge=0, description="extra idle bit times per byte while waiting for TC (pacing tc)"
+    )
+    b2b_idle_bits: float = Field(
+        0.0, ge=0, description="extra idle bit times per byte with back-to-back TX (pacing b2b)"
+    )
+    spi_overlaps_tx: bool = Field(
+        True, description="the SPI read of the next sample overlaps the last byte's transmission"
+    )
+    spi_cs_gap_s: float = Field(
+        1.0e-6, ge=0, description="chip-select high time + software overhead per SPI transaction, s"
+    )
+    tick_hz: float = Field(1e6, gt=0, description="MCU time base reported in STAT?/END, ticks/s")
+    default_baud: int = Field(115200, gt=0, description="USART baud after reset/fallback")
+    baud_confirm_timeout_s: float = Field(
+        2.0, gt=0, description="a baud switch reverts unless a valid command arrives within this, s"
+    )
+
+
+class SensorProfile(_Strict):
+    """ADXL346 as mounted on this bench."""
+
+    odr_clock_factor: float = Field(
+        1.0, gt=0.5, lt=1.5, description="true update rate / nominal ODR (e.g. 0.972 = 2.8 % slow)"
+    )
+
+
+class Profile(_Strict):
+    """Physics of a bench: used by plan, simulator and report alike."""
+
+    mcu: McuProfile = McuProfile()
+    sensor: SensorProfile = SensorProfile()
+
+
+class PortConfig(_Strict):
+    """*Where*: a pyserial URL and its parameters."""
+
+    url: str = Field("sim://", description="pyserial URL; '{config_dir}' expands to this file's folder")
+    baudrate: int | None = Field(
+        None, gt=0, description="host baud at open; default: the profile's default_baud"
+    )
+    timeout_s: float = Field(1.0, gt=0, description="read timeout of one serial read, s")
+    write_timeout_s: float = Field(1.0, gt=0, description="write timeout, s")
+
+
+class BenchConfig(_Strict):
+    """A bench: port + profile (+ an opaque simulator section)."""
+
+    name: str = "sim"
+    description: str = ""
+    port: PortConfig = PortConfig()
+    profile: Profile = Profile()
+    simulator: dict[str, Any] | None = Field(
+        None, description="read only by the simulated device (sim://?config=…)"
+    )
+    source: str | None = Field(None, exclude=True, description="file the config came from")
+
+    def resolved_url(self) -> str:
+        """The port URL with ``{config_dir}`` replaced by the config file's folder."""
+        folder = str(Path(self.source).resolve().parent) if self.source else "."
+        return self.port.url.replace("{config_dir}", folder)
+
+    def host_baud(self) -> int:
+        """Host baud at open (before any baud switch)."""
+        return self.port.baudrate or self.profile.mcu.default_baud
+
+
+DEFAULT_BENCH = BenchConfig()
+
+Pacing = Literal["tc", "b2b"]

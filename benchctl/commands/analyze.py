@@ -1,0 +1,9 @@
+"""`benchctl analyze` (placeholder until its module lands)."""
+
+from __future__ import annotations
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    """Register this module's commands on the app."""

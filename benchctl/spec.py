@@ -1,0 +1,49 @@
+"""RunSpec: one fully resolved acquisition, the unit the executor runs and the store records.
+
+Produced by :func:`benchctl.campaign.expand` (pure), consumed by the runner, the device
+client, the store and the report. Units: ODR in Hz (nominal), SPI clock in Hz (requested),
+USART baud in bit/s (requested), durations in s.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class CaptureSpec(BaseModel):
+    """How much to record: exactly one of ``duration_s`` / ``frames``."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    duration_s: float | None = Field(None, gt=0, description="recording length, s")
+    frames: int | None = Field(None, gt=0, description="recording length, frames")
+    settle_s: float = Field(0.0, ge=0, description="data discarded after reconfiguration, s")
+    timeout_s: float | None = Field(
+        None, gt=0, description="per-run wall-clock limit, s (default: 2 x expected + 10 s)"
+    )
+
+
+class RunSpec(BaseModel):
+    """One run: the settings of one acquisition, with a stable id."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    run_id: str = Field(description="stable hash of campaign name + resolved settings + repeat")
+    campaign: str
+    index: int = Field(ge=0, description="position in the campaign's run order")
+    repeat: int = Field(0, ge=0, description="repeat number of identical settings")
+    odr_hz: float = Field(description="nominal ADXL346 output data rate, Hz")
+    spi_hz: float = Field(description="requested SPI clock, Hz")
+    usart_baud: int = Field(description="requested USART baud, bit/s")
+    axis: Literal["x", "y", "z"]
+    range_g: Literal[2, 4, 8, 16] = 2
+    full_res: bool = True
+    read_mode: Literal["pair", "burst"] = "pair"
+    pacing: Literal["tc", "b2b"] = "tc"
+    capture: CaptureSpec
+
+    def settings(self) -> dict[str, object]:
+        """The resolved acquisition settings (everything but identity and bookkeeping)."""
+        return self.model_dump(exclude={"run_id", "campaign", "index"})

@@ -1,0 +1,181 @@
+"""The bench's physics as formulas (pure). Used by the planner, the simulator and the report.
+
+Conventions: frequencies in Hz, times in s, baud in bit/s. "Frame" = the 3-byte stream
+frame ``0xCC, DATAx0, DATAx1``; "update" = one new sample in the ADXL346 data registers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+from benchctl.adxl346 import SPI_MAX_HZ, nominal_odr_hz
+from benchctl.bench import McuProfile, Profile
+
+ReadMode = Literal["pair", "burst"]
+Pacing = Literal["tc", "b2b"]
+
+FRAME_BYTES = 3
+PAYLOAD_BITS_PER_FRAME = 24  # the bench's convention: received payload bits/s = 24 x frames/s
+BRR_MIN = 16
+BRR_MAX = 0xFFFF
+SPI_DIVIDERS = (2, 4, 8, 16, 32, 64, 128, 256)
+#: Tolerance of a UART receiver to a baud mismatch between the two ends (relative).
+UART_TOLERANCE = 0.03
+
+
+def usart_brr(baud: float, usart_clock_hz: float = 72e6) -> int:
+    """BRR register value (12.4 fixed-point USARTDIV, 16x oversampling) = round(fck / baud).
+
+    Raises ValueError when the baud cannot be reached (BRR outside 16..0xFFFF).
+    """
+    if baud <= 0:
+        raise ValueError(f"baud must be positive, got {baud!r}")
+    brr = int(math.floor(usart_clock_hz / baud + 0.5))
+    if not BRR_MIN <= brr <= BRR_MAX:
+        lo = usart_clock_hz / BRR_MAX
+        hi = usart_clock_hz / BRR_MIN
+        raise ValueError(f"baud {baud:g} not reachable (allowed {lo:.0f}..{hi:.0f} at this clock)")
+    return brr
+
+
+def achieved_baud(baud: float, usart_clock_hz: float = 72e6) -> float:
+    """The real baud (bit/s) the USART produces for a requested baud: fck / BRR."""
+    return usart_clock_hz / usart_brr(baud, usart_clock_hz)
+
+
+def baud_error(baud: float, usart_clock_hz: float = 72e6) -> float:
+    """Relative error of the achieved baud against the requested one (e.g. +1.8e-4)."""
+    return achieved_baud(baud, usart_clock_hz) / baud - 1.0
+
+
+def spi_divider(requested_hz: float, clock_hz: float = 72e6, max_hz: float = SPI_MAX_HZ) -> int:
+    """Smallest SPI1 prescaler (2..256) whose clock is <= min(requested, max_hz).
+
+    Raises ValueError when even /256 is faster than requested.
+    """
+    limit = min(requested_hz, max_hz)
+    for div in SPI_DIVIDERS:
+        if clock_hz / div <= limit * (1 + 1e-9):
+            return div
+    raise ValueError(
+        f"SPI clock {requested_hz:g} Hz below the slowest setting {clock_hz / 256:g} Hz"
+    )
+
+
+def achieved_spi_hz(requested_hz: float, clock_hz: float = 72e6, max_hz: float = SPI_MAX_HZ) -> float:
+    """SPI clock (Hz) the firmware will use for a requested clock."""
+    return clock_hz / spi_divider(requested_hz, clock_hz, max_hz)
+
+
+def spi_transactions(read_mode: ReadMode) -> list[int]:
+    """Bytes on the SPI bus per transaction for one sample read.
+
+    ``burst``: one multi-byte transaction (address + 2 data bytes).
+    ``pair``: two single-byte transactions (address + 1 data byte each), low byte first.
+    """
+    return [3] if read_mode == "burst" else [2, 2]
+
+
+def spi_read_time_s(read_mode: ReadMode, spi_hz: float, cs_gap_s: float) -> float:
+    """Time (s) for one sample read on SPI, including chip-select gaps."""
+    return sum(8 * n / spi_hz + cs_gap_s for n in spi_transactions(read_mode))
+
+
+def pair_sampling_offset_s(spi_hz: float, cs_gap_s: float) -> float:
+    """Time (s) between sampling DATAx0 and DATAx1 in ``pair`` read mode (0 in burst mode).
+
+    Each data byte is latched at the end of its transaction, so the high byte is sampled one
+    transaction (2 bytes + CS gap) after the low byte.
+    """
+    return 8 * 2 / spi_hz + cs_gap_s
+
+
+def bits_per_byte(mcu: McuProfile, pacing: Pacing) -> float:
+    """UART bit times one byte occupies on the wire, idle time included."""
+    idle = mcu.tc_idle_bits if pacing == "tc" else mcu.b2b_idle_bits
+    return mcu.byte_bits + idle
+
+
+def frame_period_s(
+    mcu: McuProfile, baud: float, spi_hz: float, read_mode: ReadMode, pacing: Pacing = "tc"
+) -> float:
+    """MCU frame period (s): 3 bytes on the wire plus whatever SPI time is not overlapped.
+
+    ``baud`` is the *achieved* baud. With ``spi_overlaps_tx`` the next sample's SPI read runs
+    while the last byte shifts out and only the part longer than one byte adds time.
+    """
+    byte_time = bits_per_byte(mcu, pacing) / baud
+    spi_time = spi_read_time_s(read_mode, spi_hz, mcu.spi_cs_gap_s)
+    hidden = byte_time if mcu.spi_overlaps_tx else 0.0
+    return FRAME_BYTES * byte_time + max(0.0, spi_time - hidden)
+
+
+def update_rate_hz(odr_hz: float, odr_clock_factor: float) -> float:
+    """True sensor update rate (Hz): nominal ODR x the sensor's clock factor."""
+    return nominal_odr_hz(odr_hz) * odr_clock_factor
+
+
+def payload_bits_per_s(frame_rate_hz: float) -> float:
+    """Received payload bits/s as the bench counts them: 24 bits per frame."""
+    return PAYLOAD_BITS_PER_FRAME * frame_rate_hz
+
+
+def beat_hz(frame_rate_hz: float, update_rate_hz_: float) -> float:
+    """Beat |f_read - f_update| (Hz): the spacing of the PSD comb when the two nearly match."""
+    return abs(frame_rate_hz - update_rate_hz_)
+
+
+def uart_compatible(host_baud: float, device_baud: float, tolerance: float = UART_TOLERANCE) -> bool:
+    """Whether a UART at ``host_baud`` can receive a UART at ``device_baud`` without garbage."""
+    return abs(host_baud / device_baud - 1.0) <= tolerance
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """What the profile predicts for one configuration (all rates in Hz)."""
+
+    brr: int
+    achieved_baud: float
+    baud_error: float
+    achieved_spi_hz: float
+    frame_period_s: float
+    frame_rate_hz: float
+    payload_bits_per_s: float
+    update_rate_hz: float
+    repeats: float | None  # mean frames per update; None when undersampled
+    undersampled: bool  # reads slower than updates: some updates are never seen
+    beat_hz: float
+
+
+def predict(
+    profile: Profile,
+    odr_hz: float,
+    usart_baud: float,
+    spi_hz: float,
+    read_mode: ReadMode,
+    pacing: Pacing = "tc",
+) -> Prediction:
+    """Everything the bench profile predicts for one run configuration."""
+    mcu = profile.mcu
+    brr = usart_brr(usart_baud, mcu.usart_clock_hz)
+    baud = mcu.usart_clock_hz / brr
+    spi = achieved_spi_hz(spi_hz, mcu.spi_clock_source_hz)
+    period = frame_period_s(mcu, baud, spi, read_mode, pacing)
+    f_read = 1.0 / period
+    f_upd = update_rate_hz(odr_hz, profile.sensor.odr_clock_factor)
+    under = f_read < f_upd
+    return Prediction(
+        brr=brr,
+        achieved_baud=baud,
+        baud_error=baud / usart_baud - 1.0,
+        achieved_spi_hz=spi,
+        frame_period_s=period,
+        frame_rate_hz=f_read,
+        payload_bits_per_s=payload_bits_per_s(f_read),
+        update_rate_hz=f_upd,
+        repeats=None if under else f_read / f_upd,
+        undersampled=under,
+        beat_hz=beat_hz(f_read, f_upd),
+    )
