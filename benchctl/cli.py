@@ -1,14 +1,18 @@
 """The ``benchctl`` command line (thin: parse, call, print).
 
 Each sub-command lives in :mod:`benchctl.commands` and registers itself on the typer app;
-this module only assembles them and maps uncaught user errors to one-line messages.
+this module only assembles them and maps user errors to one-line messages and exit codes
+(see :mod:`benchctl.errors`).
 """
 
 from __future__ import annotations
 
+import sys
+
 import typer
 
 from benchctl.commands import analyze, plan, ports, report, run, validate
+from benchctl.errors import EXIT_INTERRUPTED, UserError
 
 app = typer.Typer(
     name="benchctl",
@@ -23,5 +27,24 @@ for module in (validate, plan, run, report, analyze, ports):
 
 
 def main() -> None:
-    """Console-script entry point."""
-    app()
+    """Console-script entry point: user errors become one line on stderr and an exit code."""
+    try:
+        app(standalone_mode=False)
+    except UserError as exc:
+        print(f"benchctl: {exc}", file=sys.stderr)
+        sys.exit(exc.exit_code)
+    except KeyboardInterrupt:
+        print("benchctl: interrupted", file=sys.stderr)
+        sys.exit(EXIT_INTERRUPTED)
+    except Exception as exc:  # click usage errors and friends
+        import click
+
+        if isinstance(exc, click.exceptions.Exit):
+            sys.exit(exc.exit_code)
+        if isinstance(exc, click.ClickException):
+            exc.show()
+            sys.exit(2)
+        if isinstance(exc, click.exceptions.Abort):
+            print("benchctl: aborted", file=sys.stderr)
+            sys.exit(EXIT_INTERRUPTED)
+        raise
