@@ -75,7 +75,9 @@ class Profile(_Strict):
 class PortConfig(_Strict):
     """*Where*: a pyserial URL and its parameters."""
 
-    url: str = Field("sim://", description="pyserial URL; '{config_dir}' expands to this file's folder")
+    url: str = Field(
+        "sim://", description="pyserial URL; '{config_dir}' expands to this file's folder"
+    )
     baudrate: int | None = Field(
         None, gt=0, description="host baud at open; default: the profile's default_baud"
     )

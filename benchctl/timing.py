@@ -32,7 +32,7 @@ def usart_brr(baud: float, usart_clock_hz: float = 72e6) -> int:
     """
     if baud <= 0:
         raise ValueError(f"baud must be positive, got {baud!r}")
-    brr = int(math.floor(usart_clock_hz / baud + 0.5))
+    brr = math.floor(usart_clock_hz / baud + 0.5)
     if not BRR_MIN <= brr <= BRR_MAX:
         lo = usart_clock_hz / BRR_MAX
         hi = usart_clock_hz / BRR_MIN
@@ -64,7 +64,9 @@ def spi_divider(requested_hz: float, clock_hz: float = 72e6, max_hz: float = SPI
     )
 
 
-def achieved_spi_hz(requested_hz: float, clock_hz: float = 72e6, max_hz: float = SPI_MAX_HZ) -> float:
+def achieved_spi_hz(
+    requested_hz: float, clock_hz: float = 72e6, max_hz: float = SPI_MAX_HZ
+) -> float:
     """SPI clock (Hz) the firmware will use for a requested clock."""
     return clock_hz / spi_divider(requested_hz, clock_hz, max_hz)
 
@@ -127,7 +129,9 @@ def beat_hz(frame_rate_hz: float, update_rate_hz_: float) -> float:
     return abs(frame_rate_hz - update_rate_hz_)
 
 
-def uart_compatible(host_baud: float, device_baud: float, tolerance: float = UART_TOLERANCE) -> bool:
+def uart_compatible(
+    host_baud: float, device_baud: float, tolerance: float = UART_TOLERANCE
+) -> bool:
     """Whether a UART at ``host_baud`` can receive a UART at ``device_baud`` without garbage."""
     return abs(host_baud / device_baud - 1.0) <= tolerance
 

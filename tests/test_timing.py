@@ -1,0 +1,138 @@
+"""The bench formulas against the reference tables (hardware-facts.md) and the paper bench."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from benchctl import adxl346, timing
+from benchctl.bench import McuProfile, Profile, SensorProfile
+
+# requested baud -> (BRR, achieved baud at 72 MHz), from the STM32F103 BRR table.
+BRR_TABLE = {
+    19200: (0x0EA6, 19200.0),
+    57600: (0x04E2, 57600.0),
+    102400: (0x02BF, 102418.2),
+    102800: (0x02BC, 102857.1),
+    103200: (0x02BA, 103151.9),
+    103400: (0x02B8, 103448.3),
+    103600: (0x02B7, 103597.1),
+    103800: (0x02B6, 103746.4),
+    105400: (0x02AB, 105417.3),
+    115200: (0x0271, 115200.0),
+    921600: (0x004E, 923076.9),
+}
+
+PAPER = Profile(
+    mcu=McuProfile(byte_bits=10.0, tc_idle_bits=1.1, spi_overlaps_tx=True),
+    sensor=SensorProfile(odr_clock_factor=0.972),
+)
+
+
+@pytest.mark.parametrize(("baud", "expected"), sorted(BRR_TABLE.items()))
+def test_brr_table(baud: int, expected: tuple[int, float]) -> None:
+    brr, achieved = expected
+    assert timing.usart_brr(baud) == brr
+    assert timing.achieved_baud(baud) == pytest.approx(achieved, abs=0.06)
+
+
+def test_baud_limits() -> None:
+    assert timing.achieved_baud(4_500_000) == 4_500_000
+    with pytest.raises(ValueError, match="not reachable"):
+        timing.usart_brr(5_000_000)
+    with pytest.raises(ValueError, match="not reachable"):
+        timing.usart_brr(1000)
+    with pytest.raises(ValueError):
+        timing.usart_brr(0)
+
+
+@pytest.mark.parametrize(
+    ("requested", "achieved"),
+    [(2_250_000, 2_250_000), (5_000_000, 4_500_000), (20e6, 4_500_000), (1e6, 562_500),
+     (281_250, 281_250)],
+)
+def test_spi_prescaler(requested: float, achieved: float) -> None:
+    assert timing.achieved_spi_hz(requested) == achieved
+    assert achieved <= adxl346.SPI_MAX_HZ
+
+
+def test_spi_too_slow() -> None:
+    with pytest.raises(ValueError, match="slowest"):
+        timing.spi_divider(100_000)
+
+
+def test_frame_period_paper_bench() -> None:
+    # 33.3 bit times per frame; the SPI read hides under the last byte.
+    period = timing.frame_period_s(PAPER.mcu, 57600.0, 2.25e6, "pair", "tc")
+    assert period == pytest.approx(33.3 / 57600.0)
+    # Back-to-back pacing: 30 bit times.
+    assert timing.frame_period_s(PAPER.mcu, 57600.0, 2.25e6, "pair", "b2b") == pytest.approx(
+        30 / 57600.0
+    )
+
+
+def test_frame_period_spi_not_hidden() -> None:
+    mcu = McuProfile(spi_overlaps_tx=False, spi_cs_gap_s=1e-6)
+    spi = timing.spi_read_time_s("pair", 281_250, 1e-6)
+    assert spi == pytest.approx(2 * (16 / 281_250 + 1e-6))
+    period = timing.frame_period_s(mcu, 921_600, 281_250, "pair", "tc")
+    assert period == pytest.approx(3 * 11.1 / 921_600 + spi)
+    # Overlap hides at most one byte time.
+    mcu_ov = McuProfile(spi_overlaps_tx=True)
+    byte = 11.1 / 921_600
+    assert timing.frame_period_s(mcu_ov, 921_600, 281_250, "pair", "tc") == pytest.approx(
+        3 * byte + spi - byte
+    )
+
+
+@pytest.mark.parametrize(
+    ("odr", "baud", "bits_per_s", "repeats", "rate"),
+    [(25, 57600, 42000, 72, 24.31), (25, 19200, 14000, 24, 24.31), (100, 19200, 14000, 6, 97.22)],
+)
+def test_paper_table(odr: float, baud: int, bits_per_s: float, repeats: int, rate: float) -> None:
+    p = timing.predict(PAPER, odr, baud, 2.25e6, "pair", "tc")
+    assert p.payload_bits_per_s == pytest.approx(bits_per_s, rel=0.02)
+    assert p.update_rate_hz == pytest.approx(rate, rel=0.002)
+    assert p.repeats is not None
+    assert p.repeats == pytest.approx(repeats, rel=0.02)
+    assert not p.undersampled
+    # The published formula: actual update rate = bits/s / (24 x repeats).
+    assert p.payload_bits_per_s / (24 * p.repeats) == pytest.approx(p.update_rate_hz)
+
+
+def test_baud_sweep_beat_crosses_zero() -> None:
+    beats = {}
+    for baud in range(102_000, 106_001, 400):
+        p = timing.predict(PAPER, 3200, baud, 2.25e6, "pair")
+        beats[baud] = (p.frame_rate_hz - p.update_rate_hz, p.undersampled)
+    signs = {math.copysign(1, b) for b, _ in beats.values()}
+    assert signs == {-1.0, 1.0}
+    for d, under in beats.values():
+        assert under == (d < 0)
+    p = timing.predict(PAPER, 3200, 102_400, 2.25e6, "pair")
+    assert p.beat_hz == pytest.approx(abs(102_418.18 / 33.3 - 3110.4), abs=0.01)
+    assert p.repeats is None
+
+
+def test_uart_tolerance() -> None:
+    assert timing.uart_compatible(115200, 115200 * 1.029)
+    assert not timing.uart_compatible(115200, 115200 * 1.05)
+
+
+def test_adxl346_tables() -> None:
+    assert adxl346.RATE_CODES[0xF] == 3200
+    assert adxl346.RATE_CODES[0x0] == pytest.approx(0.09765625)
+    assert adxl346.rate_code(0.39) == 0x2
+    assert adxl346.rate_code(3.13) == 0x5
+    assert adxl346.rate_code(12.5) == 0x7
+    with pytest.raises(ValueError, match=r"allowed: 0\.10"):
+        adxl346.rate_code(3000)
+    assert adxl346.lsb_per_g(2, True) == 256
+    assert adxl346.lsb_per_g(16, False) == 32
+    assert adxl346.resolution_bits(16, True) == 13
+    assert adxl346.lsb_forced_zero(3200, 16, True)
+    assert adxl346.lsb_forced_zero(1600, 2, False)
+    assert not adxl346.lsb_forced_zero(1600, 4, False)
+    assert not adxl346.lsb_forced_zero(800, 2, True)
+    assert adxl346.expected_registers(3200, 4, True) == {0x2C: 0x0F, 0x31: 0x09, 0x2D: 0x08}
