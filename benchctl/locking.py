@@ -1,0 +1,203 @@
+"""One benchctl process per bench: an OS-level lock (``fcntl.flock``) per port URL.
+
+The lock file lives in the first usable of ``$BENCHCTL_LOCK_DIR``, ``$XDG_RUNTIME_DIR/benchctl``,
+``/tmp/benchctl-locks-<uid>`` (all writable without privileges; ``/var/lock`` is root-only on
+most systems, so it is not used). Its name is derived from the port URL; a local device path
+is resolved first, so ``/dev/serial/by-id/…`` and the ``/dev/ttyUSB0`` it points to share one
+lock. While held, the file contains JSON ``{pid, host, started, url, bench}`` of the holder.
+
+``flock`` locks vanish with their holder, so a crashed or ``kill -9``'d process never blocks a
+bench: the next process gets the lock, and when the recorded pid is no longer running it says
+it took over a stale lock. A clean release empties the file first.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import fcntl
+import hashlib
+import json
+import os
+import re
+import socket
+import sys
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from benchctl.errors import BenchLocked, BenchUnavailable
+from benchctl.journal import utc_now_iso
+
+
+def lock_dir() -> Path:
+    """The directory for lock files (created with mode 0700 if missing)."""
+    env = os.environ.get("BENCHCTL_LOCK_DIR")
+    if env:
+        d = Path(env)
+    elif os.environ.get("XDG_RUNTIME_DIR"):
+        d = Path(os.environ["XDG_RUNTIME_DIR"]) / "benchctl"
+    else:
+        d = Path(f"/tmp/benchctl-locks-{os.getuid()}")
+    try:
+        d.mkdir(mode=0o700, parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BenchUnavailable(f"cannot create lock directory {d}: {exc.strerror}") from exc
+    return d
+
+
+def lock_key(url: str) -> str:
+    """The canonical identity of a port: a resolved device path, or the URL itself."""
+    if url.startswith("/"):
+        return os.path.realpath(url)
+    return url.strip()
+
+
+def lock_path(url: str, directory: Path | None = None) -> Path:
+    """Lock file for a port URL: a readable slug plus a short hash of the canonical key."""
+    key = lock_key(url)
+    slug = re.sub(r"[^A-Za-z0-9._-]+", "_", key).strip("_")[:48] or "port"
+    digest = hashlib.sha256(key.encode()).hexdigest()[:12]
+    return (directory or lock_dir()) / f"{slug}-{digest}.lock"
+
+
+def pid_alive(pid: int) -> bool:
+    """True if a process with this pid exists on this host."""
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _read_holder(fd: int) -> dict[str, Any] | None:
+    try:
+        os.lseek(fd, 0, os.SEEK_SET)
+        raw = os.read(fd, 4096)
+        obj = json.loads(raw) if raw.strip() else None
+    except (OSError, ValueError):
+        return None
+    return obj if isinstance(obj, dict) else None
+
+
+def _describe(holder: dict[str, Any] | None) -> str:
+    if not holder:
+        return "another process (no holder recorded yet)"
+    return (
+        f"pid {holder.get('pid')} on {holder.get('host')} since {holder.get('started')}"
+        + (f" (bench '{holder['bench']}')" if holder.get("bench") else "")
+    )
+
+
+@dataclass
+class BenchLock:
+    """An acquired lock on one port; release with :meth:`release` (or use as a context)."""
+
+    url: str
+    path: Path
+    fd: int
+    stale: dict[str, Any] | None  # the previous holder's record when it was taken over
+
+    def release(self) -> None:
+        """Empty the file, unlock and close (idempotent)."""
+        if self.fd < 0:
+            return
+        with contextlib.suppress(OSError):
+            os.ftruncate(self.fd, 0)
+        with contextlib.suppress(OSError):
+            fcntl.flock(self.fd, fcntl.LOCK_UN)
+        os.close(self.fd)
+        self.fd = -1
+
+    def __enter__(self) -> BenchLock:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+
+def acquire(url: str, bench_name: str = "", directory: Path | None = None) -> BenchLock:
+    """Take the lock of port *url* without waiting.
+
+    Raises :class:`BenchLocked` (exit 3) naming the holder pid when another process has it.
+    """
+    path = lock_path(url, directory)
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        raise BenchUnavailable(f"cannot open lock file {path}: {exc.strerror}") from exc
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as exc:
+        holder = _read_holder(fd)
+        os.close(fd)
+        if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+            raise BenchLocked(
+                f"bench '{bench_name or url}' ({url}) is locked by {_describe(holder)}; "
+                f"lock file {path}"
+            ) from None
+        raise BenchUnavailable(f"cannot lock {path}: {exc.strerror}") from exc
+    previous = _read_holder(fd)
+    # A record left in the file means its writer never released: it died holding the lock.
+    stale = previous if previous and previous.get("pid") is not None else None
+    record = {
+        "pid": os.getpid(),
+        "host": socket.gethostname(),
+        "started": utc_now_iso(),
+        "url": url,
+        "bench": bench_name,
+        "argv": sys.argv[:8],
+    }
+    os.ftruncate(fd, 0)
+    os.lseek(fd, 0, os.SEEK_SET)
+    os.write(fd, (json.dumps(record) + "\n").encode())
+    os.fsync(fd)
+    return BenchLock(url=url, path=path, fd=fd, stale=stale)
+
+
+def stale_message(lock: BenchLock) -> str | None:
+    """A one-line note when *lock* was taken over from a dead holder, else None."""
+    if lock.stale is None:
+        return None
+    pid, host = lock.stale.get("pid"), lock.stale.get("host")
+    here = host == socket.gethostname()
+    state = (
+        "is not running"
+        if here and isinstance(pid, int) and not pid_alive(pid)
+        else "no longer holds it"
+    )
+    return (
+        f"took over a stale lock on {lock.url}: recorded holder pid {pid} on {host} "
+        f"(since {lock.stale.get('started')}) {state}"
+    )
+
+
+@contextlib.contextmanager
+def lock_all(
+    ports: Sequence[tuple[str, str]],
+    *,
+    directory: Path | None = None,
+    on_stale: Callable[[str], None] | None = None,
+) -> Iterator[list[BenchLock]]:
+    """Lock every ``(url, bench name)`` before anything starts; all or nothing.
+
+    Locks are taken in a fixed (sorted) order; if one is busy, those already taken are released
+    and :class:`BenchLocked` propagates.
+    """
+    held: list[BenchLock] = []
+    try:
+        for url, name in sorted(ports, key=lambda p: lock_key(p[0])):
+            lk = acquire(url, name, directory)
+            held.append(lk)
+            msg = stale_message(lk)
+            if msg and on_stale:
+                on_stale(msg)
+        yield held
+    finally:
+        for lk in reversed(held):
+            lk.release()
