@@ -1,0 +1,116 @@
+"""Results -> tables: the one place that decides which columns a report has and their units.
+
+Used by every renderer (HTML, CSV, terminal) so the three always show the same numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from benchctl.report.metrics import METRICS
+from benchctl.report.model import CampaignReport, RunReport
+
+#: Run settings shown in tables: (RunSpec field, column name, unit).
+SETTING_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("odr_hz", "odr", "Hz"),
+    ("usart_baud", "usart_baud", "bit/s"),
+    ("spi_hz", "spi_clock", "Hz"),
+    ("axis", "axis", ""),
+    ("read_mode", "read_mode", ""),
+    ("pacing", "pacing", ""),
+    ("repeat", "repeat", ""),
+)
+
+
+@dataclass(frozen=True)
+class Column:
+    """A table column: key into the row dict, display name, unit ("" when none)."""
+
+    key: str
+    name: str
+    unit: str = ""
+
+    @property
+    def title(self) -> str:
+        """``name [unit]`` (the CSV header and the table heading)."""
+        return f"{self.name} [{self.unit}]" if self.unit else self.name
+
+
+@dataclass
+class Table:
+    """Columns and rows of raw values (formatting is the renderer's job)."""
+
+    columns: list[Column]
+    rows: list[dict[str, Any]]
+
+
+def metric_names_present(runs: list[RunReport]) -> list[str]:
+    """Registry metric names that at least one run has a value for, in registry order."""
+    have = {k for r in runs for k, v in r.metrics.items() if v is not None}
+    return [name for name in METRICS if name in have]
+
+
+def summary_table(report: CampaignReport) -> Table:
+    """One row per run: identity, settings, status and every metric (with units)."""
+    cols = [Column("index", "index"), Column("run_id", "run_id"), Column("status", "status")]
+    cols += [Column(f"set.{key}", name, unit) for key, name, unit in SETTING_COLUMNS]
+    names = metric_names_present(report.runs)
+    cols += [Column(n, n, METRICS[n].unit) for n in names]
+    rows = []
+    for run in report.runs:
+        row: dict[str, Any] = {"index": run.index, "run_id": run.run_id, "status": run.status}
+        for key, _, _ in SETTING_COLUMNS:
+            row[f"set.{key}"] = run.settings.get(key)
+        for n in names:
+            row[n] = run.metrics.get(n)
+        rows.append(row)
+    return Table(cols, rows)
+
+
+def failures_table(report: CampaignReport) -> Table:
+    """Failed, aborted and unreadable runs with their error text."""
+    cols = [Column("index", "index"), Column("run_id", "run_id"), Column("status", "status"),
+            Column("file", "file"), Column("error", "error")]
+    rows = [{"index": r.index, "run_id": r.run_id, "status": r.status, "file": r.path,
+             "error": r.error or ""} for r in report.bad_runs]
+    return Table(cols, rows)
+
+
+def run_metrics_table(run: RunReport) -> Table:
+    """Metric / value / unit rows of one run (only metrics with a value)."""
+    cols = [Column("metric", "metric"), Column("value", "value"), Column("unit", "unit"),
+            Column("meaning", "meaning")]
+    rows = [
+        {"metric": n, "value": run.metrics[n], "unit": METRICS[n].unit,
+         "meaning": METRICS[n].description}
+        for n in METRICS
+        if run.metrics.get(n) is not None
+    ]
+    return Table(cols, rows)
+
+
+def fmt(value: Any, integer: bool = False) -> str:
+    """Human text of one cell: 4 significant digits for floats, '' for None."""
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if integer and value.is_integer():
+            return str(int(value))
+        if value != 0 and (abs(value) >= 1e6 or abs(value) < 1e-3):
+            return f"{value:.4g}"
+        return f"{value:.4g}" if abs(value) < 1e4 else f"{value:.0f}"
+    return str(value)
+
+
+def cell_text(col: Column, value: Any) -> str:
+    """Format a cell knowing its column (integer metrics print without decimals)."""
+    m = METRICS.get(col.key)
+    return fmt(value, integer=bool(m and m.integer))

@@ -1,0 +1,67 @@
+"""The report's metric names: one registry for tables, JSON, CSV and ``limits:``.
+
+Every per-run number the report prints is one of these names, with a fixed unit. Campaign
+``limits:`` refer to them (``metric: noise_density``); an unknown name is an input error.
+The list is documented in docs/report.md (keep both in sync; a test checks it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class MetricDef:
+    """One metric: its name, unit (SI-ish text, "" for counts) and a one-line meaning."""
+
+    name: str
+    unit: str
+    description: str
+    integer: bool = False
+
+    def column(self) -> str:
+        """Column title with the unit, as used in summary.csv (``update_rate [Hz]``)."""
+        return f"{self.name} [{self.unit}]" if self.unit else self.name
+
+
+_DEFS: tuple[MetricDef, ...] = (
+    MetricDef("frames", "", "stream frames decoded from the raw bytes", integer=True),
+    MetricDef("sync_losses", "", "times the frame decoder lost and re-acquired sync", integer=True),
+    MetricDef("discarded_bytes", "B", "raw bytes dropped while out of sync", integer=True),
+    MetricDef("torn_reads", "", "values whose high and low byte come from different updates",
+              integer=True),
+    MetricDef("duration", "s", "recording length on the time base stored with the run"),
+    MetricDef("frame_rate", "Hz", "received frames per second"),
+    MetricDef("payload_rate", "bit/s", "received payload bits per second (24 bits per frame)"),
+    MetricDef("repeats", "", "mean number of frames carrying the same sensor update"),
+    MetricDef("update_rate", "Hz", "actual sensor update rate = payload_rate / (24 x repeats)"),
+    MetricDef("update_rate_error", "%", "update_rate relative to the configured (nominal) ODR"),
+    MetricDef("predicted_update_rate", "Hz", "update rate the bench profile predicts"),
+    MetricDef("predicted_frame_rate", "Hz", "frame rate the bench profile predicts"),
+    MetricDef("predicted_beat", "Hz", "|frame_rate - update_rate| predicted by the profile"),
+    MetricDef("peak_count", "", "peaks detected in the PSD", integer=True),
+    MetricDef("peak_spacing", "Hz", "spacing of the detected peak comb (none: no comb)"),
+    MetricDef("noise_density", "µg/√Hz", "one-sided amplitude spectral density, median of the"
+              " flat band"),
+    MetricDef("std", "µg", "standard deviation of the acceleration"),
+    MetricDef("adev_min", "µg", "minimum of the Allan deviation"),
+    MetricDef("tau_at_adev_min", "s", "averaging time of the Allan-deviation minimum"),
+    MetricDef("quantization_noise", "µg·s", "IEEE 952 fit: quantization noise Q"),
+    MetricDef("velocity_random_walk", "µg/√Hz", "IEEE 952 fit: white-noise term N"),
+    MetricDef("bias_instability", "µg", "IEEE 952 fit: bias instability B"),
+    MetricDef("rate_random_walk", "µg·√Hz", "IEEE 952 fit: random-walk term K"),
+    MetricDef("rate_ramp", "µg/s", "IEEE 952 fit: rate ramp R"),
+)
+
+METRICS: dict[str, MetricDef] = {m.name: m for m in _DEFS}
+
+
+def metric(name: str) -> MetricDef:
+    """The definition of ``name``; KeyError when unknown."""
+    return METRICS[name]
+
+
+def unit_of(name: str) -> str:
+    """Unit text of a metric ("" for counts and for names outside the registry)."""
+    m = METRICS.get(name)
+    return m.unit if m else ""

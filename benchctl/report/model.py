@@ -1,0 +1,93 @@
+"""What the report renders: per-run results and the campaign around them (plain data).
+
+Produced by :mod:`benchctl.pipeline` (one :class:`RunReport` per run file, computed in a
+worker process, so everything here pickles cheaply: arrays are already reduced to plot size),
+consumed by the renderers in :mod:`benchctl.report` (HTML, JSON, CSV, terminal).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+RunStatus = str  # "complete" | "failed" | "aborted" | "unreadable"
+
+
+@dataclass
+class Series:
+    """Arrays for one plot. Units are in the field names of the owner."""
+
+    x: np.ndarray
+    y: np.ndarray
+    lo: np.ndarray | None = None
+    hi: np.ndarray | None = None
+
+
+@dataclass
+class FitTerm:
+    """One fitted noise term: name, value (None: not resolved), unit."""
+
+    name: str
+    value: float | None
+    unit: str
+
+
+@dataclass
+class RunReport:
+    """Everything the report shows about one run file."""
+
+    path: str
+    run_id: str
+    index: int
+    status: RunStatus
+    error: str | None = None
+    settings: dict[str, Any] = field(default_factory=dict)
+    metrics: dict[str, float | int | None] = field(default_factory=dict)
+    #: one line on whether re-decoding the raw bytes reproduced the stored samples
+    raw_check: str = ""
+    raw_matches: bool | None = None
+    #: time-series excerpt: x = time in s, y = acceleration in g
+    excerpt: Series | None = None
+    #: amplitude spectral density: x = frequency in Hz, y = µg/√Hz
+    psd: Series | None = None
+    peaks_hz: list[float] = field(default_factory=list)
+    #: Allan deviation: x = tau in s, y = µg, lo/hi = confidence interval in µg
+    adev: Series | None = None
+    #: the fitted Allan-deviation model evaluated at adev.x, µg
+    adev_fit: np.ndarray | None = None
+    fit_terms: list[FitTerm] = field(default_factory=list)
+    #: analysis settings actually used (validated model dumped to a dict)
+    analysis_settings: dict[str, Any] = field(default_factory=dict)
+    #: bench profile as stored with the run (BenchConfig dump), for predictions
+    bench: dict[str, Any] = field(default_factory=dict)
+    campaign_name: str = ""
+    campaign_text: str = ""
+    versions: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        """True when the run was captured completely and analysed."""
+        return self.status == "complete" and self.error is None
+
+
+@dataclass
+class CampaignReport:
+    """All runs of one results directory plus what the report needs to label them."""
+
+    results_dir: str
+    campaign_name: str
+    runs: list[RunReport]
+    analysis_settings: dict[str, Any]
+    versions: dict[str, str]
+    generated_utc: str
+    campaign_path: str | None = None
+
+    @property
+    def good_runs(self) -> list[RunReport]:
+        return [r for r in self.runs if r.ok]
+
+    @property
+    def bad_runs(self) -> list[RunReport]:
+        return [r for r in self.runs if not r.ok]

@@ -1,0 +1,275 @@
+"""Matplotlib figures of the report, returned as inline SVG text (no fonts or files needed).
+
+Per run: time-series excerpt, amplitude spectral density with detected peaks and the
+predicted beat, Allan deviation with confidence intervals and the fitted model.
+Per campaign: effective update rate vs configured ODR, peak spacing vs achieved USART baud
+with the predicted-beat curve (:func:`benchctl.timing.predict` over a fine baud grid), and
+noise terms vs each swept parameter.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+from collections import defaultdict
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
+
+from benchctl import timing
+from benchctl.bench import BenchConfig, Profile
+from benchctl.report.model import RunReport
+
+_RC = {
+    "svg.fonttype": "path",  # glyphs as paths: the page needs no font
+    "font.size": 8,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+}
+MAX_PLOT_POINTS = 1500
+BEAT_GRID_POINTS = 600
+
+
+@contextmanager
+def _figure(name: str, width: float = 6.4, height: float = 3.0) -> Iterator[Figure]:
+    """A figure labelled ``name`` (its SVG ids are prefixed with it, see :func:`to_svg`)."""
+    with plt.rc_context({**_RC, "svg.hashsalt": name}):
+        fig = plt.figure(figsize=(width, height))
+        fig.set_label(name)
+        try:
+            yield fig
+        finally:
+            plt.close(fig)
+
+
+_ID_RE = re.compile(r'(\bid="|url\(#|href="#)([^")]+)')
+
+
+def to_svg(fig: Figure, prefix: str) -> str:
+    """The figure as an ``<svg>`` element (XML prolog and DOCTYPE stripped).
+
+    Every element id (and each reference to one) gets ``prefix``, so several inline SVGs in
+    one page never share an id.
+    """
+    buf = io.StringIO()
+    fig.tight_layout()
+    fig.savefig(buf, format="svg", metadata={"Date": None})
+    text = buf.getvalue()
+    text = text[text.index("<svg"):]
+    tag = re.sub(r"[^A-Za-z0-9_-]", "_", prefix)
+    return _ID_RE.sub(lambda m: f"{m.group(1)}{tag}-{m.group(2)}", text)
+
+
+def reduce_for_plot(x: np.ndarray, y: np.ndarray, n: int = MAX_PLOT_POINTS,
+                    log: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """At most ~``n`` points keeping each bin's maximum (peaks stay visible). x must be sorted."""
+    if x.size <= n:
+        return x, y
+    if log:
+        pos = x > 0
+        x, y = x[pos], y[pos]
+        edges = np.geomspace(x[0], x[-1], n + 1)
+    else:
+        edges = np.linspace(x[0], x[-1], n + 1)
+    idx = np.searchsorted(x, edges)
+    idx = np.unique(np.clip(idx, 0, x.size))
+    starts = idx[:-1][np.diff(idx) > 0]
+    best = np.maximum.reduceat(y, starts) if starts.size else y[:0]
+    # position of each bin's maximum (so peaks keep their frequency)
+    ends = np.append(starts[1:], x.size)
+    pos_max = np.array([s + int(np.argmax(y[s:e])) for s, e in zip(starts, ends, strict=True)])
+    return x[pos_max], best
+
+
+def excerpt_svg(run: RunReport) -> str | None:
+    """Time series excerpt (g vs s)."""
+    if run.excerpt is None:
+        return None
+    with _figure(f"excerpt-{run.run_id}", height=2.4) as fig:
+        ax = fig.add_subplot()
+        ax.plot(run.excerpt.x, run.excerpt.y, lw=0.6, drawstyle="steps-post")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(f"{run.settings.get('axis', '')} acceleration [g]")
+        ax.set_title(f"run {run.run_id}: time-series excerpt")
+        return to_svg(fig, fig.get_label())
+
+
+def psd_svg(run: RunReport) -> str | None:
+    """Amplitude spectral density with detected peaks and predicted beat harmonics."""
+    if run.psd is None:
+        return None
+    f, a = run.psd.x, run.psd.y
+    keep = f > 0
+    fx, ay = reduce_for_plot(f[keep], a[keep])
+    with _figure(f"psd-{run.run_id}") as fig:
+        ax = fig.add_subplot()
+        ax.loglog(fx, ay, lw=0.7, label="ASD")
+        if run.peaks_hz:
+            pk = np.asarray(run.peaks_hz)
+            amp = np.interp(pk, f, a)
+            ax.plot(pk, amp, "v", ms=4, color="C3", label=f"detected peaks ({pk.size})")
+        beat = run.metrics.get("predicted_beat")
+        if beat and beat > 0 and fx.size:
+            harmonics = beat * np.arange(1, 1 + int(min(20, fx[-1] // beat)))
+            for i, h in enumerate(harmonics):
+                ax.axvline(h, color="C2", ls="--", lw=0.6,
+                           label=f"predicted beat {beat:.4g} Hz ×k" if i == 0 else None)
+        nd = run.metrics.get("noise_density")
+        if nd:
+            ax.axhline(nd, color="0.4", ls=":", lw=0.8, label=f"noise density {nd:.4g} µg/√Hz")
+        ax.set_xlabel("frequency [Hz]")
+        ax.set_ylabel("ASD [µg/√Hz]")
+        ax.set_title(f"run {run.run_id}: amplitude spectral density")
+        ax.legend(loc="best", fontsize=7)
+        return to_svg(fig, fig.get_label())
+
+
+def adev_svg(run: RunReport) -> str | None:
+    """Allan deviation with confidence intervals and the fitted noise model."""
+    if run.adev is None or run.adev.x.size == 0:
+        return None
+    s = run.adev
+    with _figure(f"adev-{run.run_id}") as fig:
+        ax = fig.add_subplot()
+        if s.lo is not None and s.hi is not None:
+            ax.fill_between(s.x, s.lo, s.hi, alpha=0.25, color="C0", label="confidence interval")
+        ax.loglog(s.x, s.y, "o-", ms=2.5, lw=0.8, label="Allan deviation")
+        if run.adev_fit is not None:
+            terms = ", ".join(f"{t.name}={t.value:.3g} {t.unit}" for t in run.fit_terms
+                              if t.value is not None)
+            ax.loglog(s.x, run.adev_fit, "--", color="C3", lw=0.9, label=f"fit: {terms}")
+        ax.set_xlabel("τ [s]")
+        ax.set_ylabel("σ(τ) [µg]")
+        ax.set_title(f"run {run.run_id}: Allan deviation")
+        ax.legend(loc="best", fontsize=6)
+        return to_svg(fig, fig.get_label())
+
+
+def _profile(run: RunReport) -> Profile:
+    return BenchConfig.model_validate(run.bench).profile if run.bench else Profile()
+
+
+def rate_vs_odr_svg(runs: list[RunReport]) -> str | None:
+    """Measured update rate vs configured ODR, with nominal and predicted lines."""
+    pts = [(r.settings["odr_hz"], r.metrics["update_rate"]) for r in runs
+           if r.metrics.get("update_rate") is not None and "odr_hz" in r.settings]
+    if not pts:
+        return None
+    odr, rate = np.array(pts, dtype=float).T
+    grid = np.unique(odr)
+    predicted = [timing.update_rate_hz(o, _profile(runs[0]).sensor.odr_clock_factor) for o in grid]
+    with _figure("rate-vs-odr") as fig:
+        ax = fig.add_subplot()
+        ax.plot(grid, grid, ":", color="0.5", label="nominal ODR")
+        ax.plot(grid, predicted, "--", color="C2", label="predicted (profile clock factor)")
+        ax.plot(odr, rate, "o", color="C0", label="measured update rate")
+        if grid.size > 1 and grid.max() / grid.min() > 8:
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+        ax.set_xlabel("configured ODR [Hz]")
+        ax.set_ylabel("effective update rate [Hz]")
+        ax.set_title("effective update rate vs configured ODR")
+        ax.legend(loc="best", fontsize=7)
+        return to_svg(fig, fig.get_label())
+
+
+def _beat_curve(profile: Profile, odr: float, spi: float, read_mode: Any, pacing: Any,
+                lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
+    """Predicted beat (Hz) vs achieved baud over a fine requested-baud grid."""
+    xs, ys = [], []
+    for b in np.linspace(lo, hi, BEAT_GRID_POINTS):
+        try:
+            p = timing.predict(profile, odr, float(b), spi, read_mode, pacing)
+        except ValueError:
+            continue
+        xs.append(p.achieved_baud)
+        ys.append(p.beat_hz)
+    order = np.argsort(xs)
+    return np.asarray(xs)[order], np.asarray(ys)[order]
+
+
+def peaks_vs_baud_svg(runs: list[RunReport]) -> str | None:
+    """Detected peak spacing vs achieved baud, with the predicted beat curve per ODR group."""
+    groups: dict[tuple[Any, ...], list[RunReport]] = defaultdict(list)
+    for r in runs:
+        s = r.settings
+        if "usart_baud" in s and "odr_hz" in s:
+            key = (s["odr_hz"], s.get("spi_hz", 2.25e6), s.get("read_mode", "pair"),
+                   s.get("pacing", "tc"))
+            groups[key].append(r)
+    bauds_all = {r.settings["usart_baud"] for r in runs if "usart_baud" in r.settings}
+    if not groups or len(bauds_all) < 2:
+        return None
+    with _figure("peaks-vs-baud", height=3.4) as fig:
+        ax = fig.add_subplot()
+        for i, (key, members) in enumerate(sorted(groups.items())):
+            odr, spi, mode, pacing = key
+            prof = _profile(members[0])
+            bauds = np.array([m.settings["usart_baud"] for m in members], dtype=float)
+            lo, hi = bauds.min(), bauds.max()
+            pad = 0.02 * (hi - lo) + 1.0
+            cx, cy = _beat_curve(prof, odr, spi, mode, pacing, lo - pad, hi + pad)
+            color = f"C{i % 10}"
+            ax.plot(cx, cy, "-", lw=0.8, color=color, label=f"predicted beat, ODR {odr:g} Hz")
+            mx = [timing.achieved_baud(m.settings["usart_baud"], prof.mcu.usart_clock_hz)
+                  for m in members if m.metrics.get("peak_spacing") is not None]
+            my = [m.metrics["peak_spacing"] for m in members
+                  if m.metrics.get("peak_spacing") is not None]
+            if mx:
+                ax.plot(mx, my, "o", ms=4, color=color,
+                        label=f"measured peak spacing, ODR {odr:g} Hz")
+        ax.set_xlabel("achieved USART baud [bit/s]")
+        ax.set_ylabel("peak interval [Hz]")
+        ax.set_title("PSD peak interval vs achieved baud")
+        ax.legend(loc="best", fontsize=6)
+        return to_svg(fig, fig.get_label())
+
+
+NOISE_METRICS = ("noise_density", "velocity_random_walk", "bias_instability", "adev_min")
+
+
+def swept_parameters(runs: list[RunReport]) -> list[str]:
+    """Run settings that take more than one value across the runs (excluding repeat)."""
+    keys: dict[str, set[Any]] = defaultdict(set)
+    for r in runs:
+        for k, v in r.settings.items():
+            if k not in ("repeat", "capture") and isinstance(v, int | float | str):
+                keys[k].add(v)
+    return [k for k in ("odr_hz", "usart_baud", "spi_hz", "axis", "read_mode", "pacing",
+                        "range_g", "full_res") if len(keys.get(k, ())) > 1]
+
+
+def noise_vs_param_svg(runs: list[RunReport], param: str,
+                       unit_of: Callable[[str], str]) -> str | None:
+    """Noise terms (µg/√Hz, µg) vs one swept parameter."""
+    present = [m for m in NOISE_METRICS if any(r.metrics.get(m) is not None for r in runs)]
+    if not present:
+        return None
+    values = sorted({r.settings[param] for r in runs if param in r.settings}, key=str)
+    numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+    with _figure(f"noise-vs-{param}") as fig:
+        ax = fig.add_subplot()
+        for i, m in enumerate(present):
+            xs, ys = [], []
+            for r in runs:
+                v = r.metrics.get(m)
+                if v is not None and param in r.settings:
+                    xs.append(r.settings[param] if numeric else values.index(r.settings[param]))
+                    ys.append(v)
+            ax.plot(xs, ys, "o", ms=4, color=f"C{i}", label=f"{m} [{unit_of(m)}]")
+        if not numeric:
+            ax.set_xticks(range(len(values)), [str(v) for v in values])
+        ax.set_yscale("log")
+        ax.set_xlabel(param)
+        ax.set_ylabel("noise term")
+        ax.set_title(f"noise terms vs {param}")
+        ax.legend(loc="best", fontsize=7)
+        return to_svg(fig, fig.get_label())

@@ -1,0 +1,47 @@
+"""The report in the terminal: a rich table on a TTY, one line per run otherwise."""
+
+from __future__ import annotations
+
+from typing import TextIO
+
+from rich.console import Console
+from rich.table import Table as RichTable
+
+from benchctl.report.build import Column, cell_text, summary_table
+from benchctl.report.model import CampaignReport
+
+#: Columns shown in the terminal (the rest are in summary.csv / report.json).
+TERMINAL_KEYS = ("index", "run_id", "status", "set.odr_hz", "set.usart_baud", "set.axis",
+                 "frames", "repeats", "update_rate", "peak_spacing", "predicted_beat",
+                 "noise_density", "torn_reads", "sync_losses")
+
+
+def _columns(report: CampaignReport) -> tuple[list[Column], list[dict[str, object]]]:
+    table = summary_table(report)
+    cols = [c for c in table.columns if c.key in TERMINAL_KEYS]
+    cols.sort(key=lambda c: TERMINAL_KEYS.index(c.key))
+    return cols, table.rows
+
+
+def print_report(report: CampaignReport, stream: TextIO | None = None,
+                 tty: bool | None = None) -> None:
+    """Print the run summary; ``tty`` None: detect from the stream."""
+    console = Console(file=stream, force_terminal=tty, highlight=False, soft_wrap=not tty)
+    cols, rows = _columns(report)
+    if console.is_terminal:
+        rt = RichTable(title=f"benchctl report: {report.campaign_name}")
+        for c in cols:
+            rt.add_column(c.title, justify="left" if c.key in ("run_id", "status", "set.axis")
+                          else "right")
+        for row in rows:
+            style = None if row["status"] == "complete" else "red"
+            rt.add_row(*(cell_text(c, row.get(c.key)) for c in cols), style=style)
+        console.print(rt)
+    else:
+        for row in rows:
+            parts = [f"{c.title}={cell_text(c, row.get(c.key))}" for c in cols
+                     if row.get(c.key) is not None]
+            console.print(" ".join(parts), markup=False, highlight=False)
+    for run in report.bad_runs:
+        console.print(f"run {run.index} {run.run_id} {run.status}: {run.error}", markup=False,
+                      highlight=False)

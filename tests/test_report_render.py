@@ -1,0 +1,166 @@
+"""Renderers (HTML, JSON, CSV, terminal, plots) against synthetic run results."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from benchctl import timing
+from benchctl.bench import Profile
+from benchctl.report import html, plots, terminal, writers
+from benchctl.report.build import fmt, summary_table
+from benchctl.report.metrics import METRICS
+from benchctl.report.model import CampaignReport, FitTerm, RunReport, Series
+
+
+def synthetic_run(index: int, baud: int, *, odr: float = 3200.0, axis: str = "y",
+                  status: str = "complete", error: str | None = None) -> RunReport:
+    """A run result with every plot array filled (values are plausible, not computed)."""
+    settings = {"odr_hz": odr, "usart_baud": baud, "spi_hz": 2.25e6, "axis": axis,
+                "read_mode": "pair", "pacing": "tc", "repeat": 0}
+    run = RunReport(path=f"/r/runs/{index:04d}_run{index}.h5", run_id=f"run{index}", index=index,
+                    status=status, error=error, settings=settings)
+    if status != "complete":
+        return run
+    pred = timing.predict(Profile(), odr, baud, 2.25e6, "pair")
+    rng = np.random.default_rng(index)
+    t = np.arange(500) / pred.frame_rate_hz
+    f = np.linspace(0, pred.frame_rate_hz / 2, 20001)
+    asd = 290 * (1 + 0.05 * rng.standard_normal(f.size)) ** 2
+    peaks = [pred.beat_hz * k for k in range(1, 6)]
+    for p in peaks:
+        asd[np.argmin(abs(f - p))] *= 30
+    tau = np.geomspace(1 / pred.frame_rate_hz, 100, 25)
+    adev = 290 / np.sqrt(tau)
+    run.excerpt = Series(t, 0.01 * rng.standard_normal(t.size))
+    run.psd = Series(f, asd)
+    run.peaks_hz = peaks
+    run.adev = Series(tau, adev, adev * 0.9, adev * 1.1)
+    run.adev_fit = adev * 1.01
+    run.fit_terms = [FitTerm("N", 290.0, "µg/√Hz"), FitTerm("B", 20.0, "µg")]
+    run.raw_check = "raw bytes re-decoded: samples equal the stored samples"
+    run.raw_matches = True
+    run.metrics = {"frames": 100000, "sync_losses": 0, "torn_reads": 3, "repeats": 1.0 + index,
+                   "update_rate": pred.update_rate_hz, "frame_rate": pred.frame_rate_hz,
+                   "payload_rate": pred.payload_bits_per_s, "predicted_beat": pred.beat_hz,
+                   "peak_spacing": pred.beat_hz * 1.001, "peak_count": len(peaks),
+                   "noise_density": 290.0 + index, "adev_min": 100.0,
+                   "velocity_random_walk": 289.0, "bias_instability": 20.0}
+    return run
+
+
+def synthetic_report(n: int = 3, with_failure: bool = True) -> CampaignReport:
+    runs = [synthetic_run(i, 102000 + 1000 * i) for i in range(n)]
+    if with_failure:
+        runs.append(synthetic_run(n, 115200, status="failed",
+                                  error="device did not answer <PING> after 3 tries"))
+    return CampaignReport(results_dir="/r", campaign_name="baud_sweep & <test>", runs=runs,
+                          analysis_settings={"psd_nperseg": 65536}, versions={"benchctl": "0.1.0"},
+                          generated_utc="2026-12-13T16:00:00Z")
+
+
+def test_html_is_self_contained_and_has_every_part(tmp_path: Path) -> None:
+    report = synthetic_report()
+    page = html.write_html(report, tmp_path / "report.html").read_text(encoding="utf-8")
+    # no external resources of any kind
+    assert "<script" not in page
+    assert not re.search(r"""(src|href)\s*=\s*["']?(https?:|//)""", page)
+    assert "@import" not in page
+    assert re.findall(r"url\((?!#)", page) == []  # only references to ids inside the page
+    # per run: three plots; campaign: rate vs ODR, beat curve, noise vs the swept baud
+    for r in report.good_runs:
+        section = page.split(f'id="run-{r.run_id}"')[1].split("</section>")[0]
+        for kind in ("excerpt", "psd", "adev"):
+            assert f'data-plot="{kind}"' in section
+    assert 'data-plot="beat"' in page and 'data-plot="rate"' in page
+    assert 'data-plot="noise-usart_baud"' in page
+    # failure listed with its (escaped) error text, campaign name escaped
+    assert "device did not answer &lt;PING&gt; after 3 tries" in page
+    assert "baud_sweep &amp; &lt;test&gt;" in page
+    assert "noise_density [µg/√Hz]" in page
+    assert page.count("<svg") == 3 * 3 + 3  # runs x 3 + rate, beat, noise
+    ids = re.findall(r'\bid="([^"]+)"', page)
+    assert len(ids) == len(set(ids)), "element ids must be unique across inline SVGs"
+
+
+def test_json_has_units_ids_versions_settings(tmp_path: Path) -> None:
+    report = synthetic_report()
+    doc = json.loads(writers.write_json(report, tmp_path / "report.json").read_text("utf-8"))
+    assert doc["versions"] == {"benchctl": "0.1.0"}
+    assert doc["analysis_settings"] == {"psd_nperseg": 65536}
+    assert [r["run_id"] for r in doc["runs"]] == ["run0", "run1", "run2", "run3"]
+    m = doc["runs"][1]["metrics"]
+    assert m["repeats"] == {"value": 2.0, "unit": ""}
+    assert m["noise_density"]["unit"] == "µg/√Hz"
+    assert doc["runs"][3]["status"] == "failed"
+    assert doc["runs"][3]["error"].startswith("device did not answer")
+    assert set(doc["metric_units"]) == set(METRICS)
+
+
+def test_json_nan_becomes_null(tmp_path: Path) -> None:
+    report = synthetic_report(1, with_failure=False)
+    report.runs[0].metrics["peak_spacing"] = float("nan")
+    doc = json.loads(writers.write_json(report, tmp_path / "r.json").read_text("utf-8"))
+    assert doc["runs"][0]["metrics"]["peak_spacing"]["value"] is None
+
+
+def test_csv_one_row_per_run_units_in_header() -> None:
+    report = synthetic_report()
+    rows = list(csv.reader(io.StringIO(writers.summary_csv_text(report))))
+    header = rows[0]
+    assert len(rows) == 1 + len(report.runs)
+    assert "update_rate [Hz]" in header and "usart_baud [bit/s]" in header
+    assert "noise_density [µg/√Hz]" in header
+    col = header.index("update_rate [Hz]")
+    assert float(rows[1][col]) == pytest.approx(report.runs[0].metrics["update_rate"], rel=1e-15)
+    assert rows[4][header.index("status")] == "failed"
+    assert rows[4][col] == ""
+
+
+def test_terminal_line_mode_and_rich_mode() -> None:
+    report = synthetic_report()
+    buf = io.StringIO()
+    terminal.print_report(report, buf, tty=False)
+    lines = buf.getvalue().splitlines()
+    assert len(lines) == len(report.runs) + 1  # one per run + the failure line
+    assert lines[0].startswith("index=0 run_id=run0 status=complete")
+    assert "update_rate [Hz]=" in lines[0]
+    assert lines[-1].startswith("run 3 run3 failed: device did not answer")
+    buf = io.StringIO()
+    terminal.print_report(report, buf, tty=True)
+    assert "┃" in buf.getvalue() or "│" in buf.getvalue()
+
+
+def test_reduce_for_plot_keeps_peaks() -> None:
+    x = np.linspace(0.1, 1000, 200001)
+    y = np.ones_like(x)
+    y[123456] = 50.0
+    rx, ry = plots.reduce_for_plot(x, y, 500)
+    assert rx.size <= 501
+    assert ry.max() == 50.0
+    assert rx[np.argmax(ry)] == x[123456]
+
+
+def test_beat_curve_follows_timing_predict() -> None:
+    prof = Profile()
+    cx, cy = plots._beat_curve(prof, 3200.0, 2.25e6, "pair", "tc", 100000, 108000)
+    assert np.all(np.diff(cx) >= 0)
+    i = len(cx) // 2
+    brr = round(72e6 / cx[i])
+    p = timing.predict(prof, 3200.0, 72e6 / brr, 2.25e6, "pair")
+    assert cy[i] == pytest.approx(p.beat_hz, rel=1e-9)
+
+
+def test_summary_table_and_fmt() -> None:
+    t = summary_table(synthetic_report())
+    keys = [c.key for c in t.columns]
+    assert keys[:3] == ["index", "run_id", "status"]
+    assert "torn_reads" in keys
+    assert fmt(None) == "" and fmt(3.0, integer=True) == "3" and fmt(24.3141) == "24.31"
+    assert fmt(float("nan")) == "nan" and fmt(True) == "yes"
