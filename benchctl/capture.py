@@ -1,0 +1,247 @@
+"""One run: configure -> verify -> settle stream (discarded) -> measured stream -> STAT?.
+
+:func:`capture_run` never raises for device-side problems: the returned :class:`RunRecord`
+has ``status`` ``complete``, ``failed`` (``error`` says why; whatever arrived is kept) or
+``aborted`` (``should_stop`` returned True: the stream was stopped, what arrived is kept).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+
+import numpy as np
+import serial
+
+from benchctl import timing
+from benchctl.bench import BenchConfig
+from benchctl.device import (
+    Device,
+    DeviceError,
+    DeviceTimeout,
+    ReadBack,
+    StreamProgress,
+    StreamResult,
+    frames_for_duration,
+)
+from benchctl.errors import UserError
+from benchctl.protocol import DecoderStats, EndLine, FrameDecoder, Identity
+from benchctl.spec import RunSpec
+
+PROGRESS_INTERVAL_S = 0.2
+STATUSES = ("complete", "failed", "aborted")
+
+
+@dataclass
+class CaptureProgress:
+    """Progress of the measured stream (settle stream: ``phase == "settle"``)."""
+
+    frames: int  # frames decoded so far
+    frames_total: int  # frames requested
+    bytes_per_s: float  # payload bytes received / wall time since STREAM, B/s
+    sync_losses: int
+    phase: str = "measure"
+    elapsed_s: float = 0.0
+
+
+@dataclass
+class RunRecord:
+    """Everything one run produced (input of :func:`benchctl.store.write_run`).
+
+    Rates: ``mcu_frame_rate_hz`` = END FRAMES x TICKHZ / TICKS (frames/s, exact MCU rate);
+    ``payload_bits_per_s`` = 24 x that (bit/s). Times: UTC datetimes; ``chunk_times_s`` are
+    time.monotonic() offsets (s) from the STREAM command, ``chunk_end_offsets`` the payload
+    byte count at each chunk.
+    """
+
+    spec: RunSpec
+    status: str = "failed"
+    error: str | None = None
+    error_type: str | None = None  # exception class name, e.g. "DeviceTimeout"
+    raw: bytes = b""
+    samples: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int16))
+    decoder: DecoderStats = field(default_factory=DecoderStats)
+    identity: Identity | None = None
+    readback: ReadBack | None = None
+    stat_before: dict[str, str] = field(default_factory=dict)
+    stat_after: dict[str, str] = field(default_factory=dict)
+    end: EndLine | None = None
+    frames_requested: int = 0
+    settle_frames_requested: int = 0
+    settle_bytes: int = 0
+    settle_end: EndLine | None = None
+    prediction: timing.Prediction | None = None
+    chunk_times_s: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.float64))
+    chunk_end_offsets: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    stream_start_utc: datetime | None = None
+    start_utc: datetime = field(default_factory=lambda: datetime.now(UTC))
+    end_utc: datetime | None = None
+
+    @property
+    def mcu_frame_rate_hz(self) -> float | None:
+        return None if self.end is None else self.end.frame_rate_hz
+
+    @property
+    def payload_bits_per_s(self) -> float | None:
+        return None if self.end is None else self.end.payload_bits_per_s
+
+
+def capture_run(
+    device: Device,
+    spec: RunSpec,
+    bench: BenchConfig,
+    *,
+    progress: Callable[[CaptureProgress], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+) -> RunRecord:
+    """Run one acquisition on ``device`` and return its record (see module docstring)."""
+    profile = bench.profile
+    record = RunRecord(spec=spec)
+    try:
+        record.prediction = timing.predict(
+            profile, spec.odr_hz, spec.usart_baud, spec.spi_hz, spec.read_mode, spec.pacing
+        )
+    except ValueError as exc:
+        return _finish(record, "failed", exc)
+    rate = record.prediction.frame_rate_hz
+    cap = spec.capture
+    record.frames_requested = (
+        cap.frames if cap.frames is not None else frames_for_duration(cap.duration_s or 0.0, rate)
+    )
+    record.settle_frames_requested = math.ceil(cap.settle_s * rate) if cap.settle_s > 0 else 0
+    expected_s = (record.frames_requested + record.settle_frames_requested) / rate
+    run_timeout = cap.timeout_s if cap.timeout_s is not None else 2.0 * expected_s + 10.0
+    t_run = time.monotonic()
+    default_baud = profile.mcu.default_baud
+    try:
+        try:
+            device.sync()
+        except DeviceError:
+            device.recover_baud([default_baud, round(record.prediction.achieved_baud)])
+        record.identity = device.identify()
+        record.readback = device.configure(spec, profile)
+        if should_stop is not None and should_stop():
+            return _finish(record, "aborted", None)
+        if record.settle_frames_requested:
+            settle = device.stream(
+                record.settle_frames_requested,
+                should_stop=should_stop,
+                deadline_s=_remaining(run_timeout, t_run),
+                on_chunk=_progress_cb(progress, record.settle_frames_requested, "settle"),
+            )
+            record.settle_bytes = len(settle.raw)
+            record.settle_end = settle.end
+            if settle.stopped:
+                return _finish(record, "aborted", None)
+        record.stat_before = device.stat()
+        decoder = FrameDecoder()
+        parts: list[np.ndarray] = []
+        cb = _progress_cb(progress, record.frames_requested, "measure", decoder, parts)
+        try:
+            result = device.stream(
+                record.frames_requested,
+                should_stop=should_stop,
+                deadline_s=_remaining(run_timeout, t_run),
+                on_chunk=cb,
+            )
+        except DeviceTimeout as exc:
+            _keep_partial(record, exc.raw)
+            raise
+        _keep_stream(record, result, decoder, parts)
+        record.stat_after = device.stat()
+        status = "aborted" if result.stopped else "complete"
+        if result.end.status == "ERROR":
+            error = DeviceError("device ended the stream with STATUS=ERROR")
+            return _finish(record, "failed", error)
+        return _finish(record, status, None)
+    except (UserError, serial.SerialException, OSError) as exc:
+        return _finish(record, "failed", exc)
+    finally:
+        _restore_default_baud(device, default_baud, stop_first=record.status == "failed")
+
+
+def _remaining(run_timeout: float, t_run: float) -> float:
+    return max(0.1, run_timeout - (time.monotonic() - t_run))
+
+
+def _progress_cb(
+    progress: Callable[[CaptureProgress], None] | None,
+    total: int,
+    phase: str,
+    decoder: FrameDecoder | None = None,
+    parts: list[np.ndarray] | None = None,
+) -> Callable[[StreamProgress], None] | None:
+    """on_chunk callback: feeds the decoder (measure phase), reports every ~0.2 s."""
+    if progress is None and decoder is None:
+        return None
+    last = [-math.inf]
+
+    def on_chunk(p: StreamProgress) -> None:
+        if decoder is not None and parts is not None and p.data:
+            samples = decoder.feed(p.data)
+            if samples.size:
+                parts.append(samples)
+        if progress is None or p.elapsed_s - last[0] < PROGRESS_INTERVAL_S:
+            return
+        last[0] = p.elapsed_s
+        frames = decoder.stats.frames if decoder is not None else p.payload_bytes // 3
+        progress(
+            CaptureProgress(
+                frames=frames,
+                frames_total=total,
+                bytes_per_s=p.payload_bytes / p.elapsed_s if p.elapsed_s > 0 else 0.0,
+                sync_losses=decoder.stats.sync_losses if decoder is not None else 0,
+                phase=phase,
+                elapsed_s=p.elapsed_s,
+            )
+        )
+
+    return on_chunk
+
+
+def _keep_stream(
+    record: RunRecord, result: StreamResult, decoder: FrameDecoder, parts: list[np.ndarray]
+) -> None:
+    record.raw = result.raw
+    record.decoder = decoder.finish()
+    record.samples = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int16)
+    record.end = result.end
+    record.chunk_times_s = result.chunk_times_s
+    record.chunk_end_offsets = result.chunk_end_offsets
+    record.stream_start_utc = result.start_utc
+
+
+def _keep_partial(record: RunRecord, raw: bytes) -> None:
+    """A stream that timed out: keep (and decode) whatever arrived."""
+    from benchctl.protocol import decode_frames
+
+    decoded = decode_frames(raw)
+    record.raw = raw
+    record.samples = decoded.samples
+    record.decoder = decoded.stats
+
+
+def _finish(record: RunRecord, status: str, exc: BaseException | None) -> RunRecord:
+    record.status = status
+    if exc is not None:
+        record.error = " ".join(str(exc).split()) or type(exc).__name__
+        record.error_type = type(exc).__name__
+    record.end_utc = datetime.now(UTC)
+    return record
+
+
+def _restore_default_baud(device: Device, default_baud: int, *, stop_first: bool) -> None:
+    """Best effort: end any stream left running (after a failure) and leave the device at its
+    default baud, so that the next run can talk to it."""
+    try:
+        if stop_first:
+            with contextlib.suppress(DeviceError):
+                device.stop()
+        if int(device.ser.baudrate) != default_baud:
+            device.set_baud(default_baud)
+    except (UserError, serial.SerialException, OSError):
+        pass

@@ -1,0 +1,456 @@
+"""One run -> one HDF5 file (layout: docs/data-format.md), written atomically; and read back.
+
+Atomicity: the file is written as ``.<name>.partial`` in the target directory, flushed and
+fsync'd, renamed over the final name with os.replace, and the directory is fsync'd. A crash
+leaves at most a ``.partial`` file, which :func:`run_file_is_complete` rejects.
+
+Memory: the record's raw bytes and samples are written slice by slice (``WRITE_SLICE``
+elements at a time) into chunked, gzip-compressed datasets, so writing adds no second copy of
+the arrays. A 12-hour 3200 Hz run (138 M samples) holds ~414 MB of raw bytes plus ~276 MB of
+int16 samples in the RunRecord; the file is smaller (compressed). Reading is lazy: RunData
+loads samples/raw only when asked, and :meth:`RunData.open_samples` yields the h5py dataset.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import platform
+import socket
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from datetime import datetime
+from functools import cached_property
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from benchctl import adxl346
+from benchctl.bench import BenchConfig
+from benchctl.capture import RunRecord
+from benchctl.errors import ConfigError
+from benchctl.protocol import decode_frames
+from benchctl.spec import RunSpec
+
+FORMAT = "benchctl-run"
+FORMAT_VERSION = 1
+PARTIAL_SUFFIX = ".partial"
+#: Dataset chunk length (elements): 256 K samples = 512 KiB int16, 768 KiB raw.
+CHUNK = 1 << 18
+WRITE_SLICE = 1 << 22
+COMPRESSION = "gzip"
+COMPRESSION_LEVEL = 4
+
+
+@dataclass
+class RunContext:
+    """Where a run came from (written next to the data)."""
+
+    campaign_name: str
+    campaign_path: str | None
+    campaign_text: str
+    campaign_sha256: str
+    bench: BenchConfig
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------------- write
+
+
+def partial_path(path: Path) -> Path:
+    """Temporary name used while writing ``path``: ``.<name>.partial`` in the same folder."""
+    return path.with_name(f".{path.name}{PARTIAL_SUFFIX}")
+
+
+def write_run(path: Path, record: RunRecord, context: RunContext) -> Path:
+    """Write one run file atomically; returns ``path``. Removes the partial file on error."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = partial_path(path)
+    try:
+        with h5py.File(tmp, "w", libver="latest") as f:
+            _write_contents(f, record, context)
+            f.attrs["write_complete"] = True
+            f.flush()
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, path)
+        _fsync_dir(path.parent)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    return path
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _iso(t: datetime | None) -> str:
+    return "" if t is None else t.isoformat().replace("+00:00", "Z")
+
+
+def _versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for dist in ("benchctl", "numpy", "h5py", "pyserial"):
+        try:
+            out[dist] = version(dist)
+        except PackageNotFoundError:
+            out[dist] = "unknown"
+    out["hdf5"] = h5py.version.hdf5_version
+    return out
+
+
+def _set_attrs(obj: h5py.HLObject, values: dict[str, Any]) -> None:
+    for key, value in values.items():
+        obj.attrs[key] = "" if value is None else value
+
+
+def _chunked(
+    group: h5py.Group, name: str, data: np.ndarray, dtype: str, *, shuffle: bool
+) -> h5py.Dataset:
+    n = int(data.size)
+    ds = group.create_dataset(
+        name,
+        shape=(n,),
+        maxshape=(None,),
+        dtype=dtype,
+        chunks=(min(CHUNK, max(1, n)),),
+        compression=COMPRESSION,
+        compression_opts=COMPRESSION_LEVEL,
+        shuffle=shuffle,
+    )
+    for start in range(0, n, WRITE_SLICE):
+        ds[start : start + WRITE_SLICE] = data[start : start + WRITE_SLICE]
+    return ds
+
+
+def _write_contents(f: h5py.File, record: RunRecord, context: RunContext) -> None:
+    spec = record.spec
+    versions = _versions()
+    _set_attrs(
+        f,
+        {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "status": record.status,
+            "error": record.error,
+            "error_type": record.error_type,
+            "run_id": spec.run_id,
+            "campaign": spec.campaign,
+            "index": spec.index,
+            "repeat": spec.repeat,
+            "start_utc": _iso(record.start_utc),
+            "end_utc": _iso(record.end_utc),
+            "stream_start_utc": _iso(record.stream_start_utc),
+            "host": socket.gethostname(),
+            "platform": platform.platform(),
+            "python_executable": sys.executable,
+            **{f"version_{k}": v for k, v in versions.items()},
+        },
+    )
+    # raw bytes exactly as received between "OK STREAM n" and END
+    raw = np.frombuffer(record.raw, dtype=np.uint8)
+    g_raw = f.create_group("raw")
+    ds = _chunked(g_raw, "bytes", raw, "u1", shuffle=False)
+    _set_attrs(ds, {"unit": "byte", "description": "measured stream payload as received"})
+    # samples
+    lsb_per_g = adxl346.lsb_per_g(spec.range_g, spec.full_res)
+    ds = _chunked(f, "samples", record.samples.astype(np.int16, copy=False), "i2", shuffle=True)
+    _set_attrs(
+        ds,
+        {
+            "unit": "LSB",
+            "lsb_per_g": lsb_per_g,
+            "g_per_lsb": 1.0 / lsb_per_g,
+            "axis": spec.axis,
+            "range_g": spec.range_g,
+            "full_res": spec.full_res,
+            "nominal_odr_hz": adxl346.nominal_odr_hz(spec.odr_hz),
+            "odr_hz": spec.odr_hz,
+            "resolution_bits": adxl346.resolution_bits(spec.range_g, spec.full_res),
+        },
+    )
+    # decoder statistics
+    g_dec = f.create_group("decoder")
+    _set_attrs(g_dec, {k: (-1 if v is None else v) for k, v in record.decoder.as_dict().items()})
+    g_dec.attrs["lock_frames"] = 3
+    # device counters
+    g_dev = f.create_group("device")
+    end = record.end
+    _set_attrs(
+        g_dev,
+        {
+            "frames_requested": record.frames_requested,
+            "frames_sent": -1 if end is None else end.frames,
+            "mcu_ticks": -1 if end is None else end.ticks,
+            "tick_hz": -1 if end is None else end.tick_hz,
+            "end_status": "" if end is None else end.status,
+            "mcu_frame_rate_hz": np.nan if record.mcu_frame_rate_hz is None
+            else record.mcu_frame_rate_hz,
+            "payload_bits_per_s": np.nan if record.payload_bits_per_s is None
+            else record.payload_bits_per_s,
+            "settle_frames_requested": record.settle_frames_requested,
+            "settle_bytes": record.settle_bytes,
+            "settle_frames_sent": -1 if record.settle_end is None else record.settle_end.frames,
+        },
+    )
+    _set_attrs(g_dev.create_group("stat_before"), record.stat_before)
+    _set_attrs(g_dev.create_group("stat_after"), record.stat_after)
+    g_id = g_dev.create_group("identity")
+    if record.identity is not None:
+        ident = record.identity
+        _set_attrs(
+            g_id,
+            {
+                "firmware": ident.firmware,
+                "version": ident.version,
+                "build": ident.build,
+                "board": ident.board,
+                "devid": ident.devid,
+            },
+        )
+    g_rb = g_dev.create_group("readback")
+    if record.readback is not None:
+        rb = record.readback
+        _set_attrs(g_rb, {f"reg_0x{a:02X}": v for a, v in rb.registers.items()})
+        _set_attrs(g_rb, {f"expected_reg_0x{a:02X}": v for a, v in rb.expected_registers.items()})
+        _set_attrs(g_rb, {f"conf_{k}": v for k, v in rb.conf.items()})
+        _set_attrs(
+            g_rb,
+            {
+                "achieved_baud": rb.achieved_baud,
+                "brr": rb.brr,
+                "achieved_spi_hz": rb.achieved_spi_hz,
+                "verified": rb.ok,
+                "mismatches": json.dumps(rb.mismatches),
+                "replies_json": json.dumps(rb.replies),
+            },
+        )
+    # host timestamps of received chunks
+    g_host = f.create_group("host")
+    ds = g_host.create_dataset("chunk_times_s", data=np.asarray(record.chunk_times_s, "f8"))
+    _set_attrs(ds, {"unit": "s", "reference": "time.monotonic() at the STREAM command"})
+    ds = g_host.create_dataset("chunk_end_offsets", data=np.asarray(record.chunk_end_offsets, "i8"))
+    _set_attrs(ds, {"unit": "byte", "description": "payload bytes received up to each chunk"})
+    # prediction from the bench profile
+    g_pred = f.create_group("prediction")
+    if record.prediction is not None:
+        _set_attrs(
+            g_pred,
+            {k: (np.nan if v is None else v) for k, v in vars(record.prediction).items()},
+        )
+    # run spec
+    g_spec = f.create_group("spec")
+    g_spec.attrs["json"] = spec.model_dump_json()
+    _set_attrs(g_spec, {k: v for k, v in spec.model_dump(exclude={"capture"}).items()})
+    _set_attrs(
+        g_spec,
+        {
+            f"capture_{k}": (np.nan if v is None else v)
+            for k, v in spec.capture.model_dump().items()
+        },
+    )
+    # campaign, bench, context
+    g_camp = f.create_group("campaign")
+    _set_attrs(
+        g_camp,
+        {
+            "name": context.campaign_name,
+            "path": context.campaign_path or "",
+            "sha256": context.campaign_sha256,
+        },
+    )
+    g_camp.create_dataset("yaml", data=context.campaign_text, dtype=h5py.string_dtype())
+    g_bench = f.create_group("bench")
+    _set_attrs(
+        g_bench,
+        {
+            "name": context.bench.name,
+            "url": context.bench.port.url,
+            "resolved_url": context.bench.resolved_url(),
+            "source": context.bench.source or "",
+            "json": context.bench.model_dump_json(),
+        },
+    )
+    f.create_group("context").attrs["extra_json"] = json.dumps(context.extra, default=str)
+
+
+# --------------------------------------------------------------------------- read
+
+
+def _attrs(obj: h5py.HLObject) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in obj.attrs.items():
+        if isinstance(value, bytes):
+            value = value.decode()
+        elif isinstance(value, np.generic):
+            value = value.item()
+        out[key] = value
+    return out
+
+
+@dataclass
+class RunData:
+    """A run file as read back. Metadata is loaded eagerly; samples/raw lazily on access."""
+
+    path: Path
+    attrs: dict[str, Any]
+    spec: RunSpec
+    sample_attrs: dict[str, Any]
+    decoder: dict[str, Any]
+    device: dict[str, Any]
+    stat_before: dict[str, Any]
+    stat_after: dict[str, Any]
+    identity: dict[str, Any]
+    readback: dict[str, Any]
+    prediction: dict[str, Any]
+    campaign: dict[str, Any]
+    campaign_yaml: str
+    bench: BenchConfig
+    extra: dict[str, Any]
+    n_samples: int
+    n_raw_bytes: int
+
+    @property
+    def status(self) -> str:
+        return str(self.attrs["status"])
+
+    @property
+    def error(self) -> str | None:
+        return self.attrs.get("error") or None
+
+    @cached_property
+    def samples(self) -> np.ndarray:
+        """All samples (int16, LSB) loaded into memory."""
+        with self.open_samples() as ds:
+            return ds[...]
+
+    @cached_property
+    def raw(self) -> bytes:
+        """The raw received payload bytes."""
+        with _open(self.path) as f:
+            return f["raw/bytes"][...].tobytes()
+
+    @cached_property
+    def chunk_times_s(self) -> np.ndarray:
+        with _open(self.path) as f:
+            return f["host/chunk_times_s"][...]
+
+    @cached_property
+    def chunk_end_offsets(self) -> np.ndarray:
+        with _open(self.path) as f:
+            return f["host/chunk_end_offsets"][...]
+
+    @contextlib.contextmanager
+    def open_samples(self) -> Iterator[h5py.Dataset]:
+        """The samples as an h5py dataset (lazy slicing, e.g. ``ds[i:j]``) while open."""
+        with _open(self.path) as f:
+            yield f["samples"]
+
+    def samples_g(self) -> np.ndarray:
+        """Samples converted to g (nominal scale g_per_lsb)."""
+        return self.samples.astype(np.float64) * float(self.sample_attrs["g_per_lsb"])
+
+    def redecode(self) -> np.ndarray:
+        """Decode the stored raw bytes again (must equal ``samples``)."""
+        return decode_frames(self.raw).samples
+
+
+@contextlib.contextmanager
+def _open(path: Path) -> Iterator[h5py.File]:
+    try:
+        f = h5py.File(path, "r")
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{path}: not a readable HDF5 run file ({_short(exc)})") from exc
+    try:
+        yield f
+    finally:
+        f.close()
+
+
+def _short(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text[:160] or type(exc).__name__
+
+
+def read_run(path: Path) -> RunData:
+    """Read a run file's metadata. Raises ConfigError (one line) for foreign/corrupt files."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: run file not found")
+    with _open(path) as f:
+        attrs = _attrs(f)
+        fmt = attrs.get("format")
+        if fmt != FORMAT:
+            raise ConfigError(
+                f"{path}: not a benchctl run file (format={fmt!r}, expected {FORMAT!r})"
+            )
+        ver = attrs.get("format_version")
+        if not isinstance(ver, int) or not 1 <= ver <= FORMAT_VERSION:
+            raise ConfigError(
+                f"{path}: format_version {ver!r} not supported (allowed 1..{FORMAT_VERSION})"
+            )
+        if not attrs.get("write_complete"):
+            raise ConfigError(f"{path}: incomplete run file (write_complete missing)")
+        try:
+            spec = RunSpec.model_validate_json(f["spec"].attrs["json"])
+            bench = BenchConfig.model_validate_json(f["bench"].attrs["json"])
+            dev = f["device"]
+            data = RunData(
+                path=path,
+                attrs=attrs,
+                spec=spec,
+                sample_attrs=_attrs(f["samples"]),
+                decoder=_attrs(f["decoder"]),
+                device=_attrs(dev),
+                stat_before=_attrs(dev["stat_before"]),
+                stat_after=_attrs(dev["stat_after"]),
+                identity=_attrs(dev["identity"]),
+                readback=_attrs(dev["readback"]),
+                prediction=_attrs(f["prediction"]),
+                campaign=_attrs(f["campaign"]),
+                campaign_yaml=f["campaign/yaml"][()].decode(),
+                bench=bench,
+                extra=json.loads(f["context"].attrs["extra_json"]),
+                n_samples=int(f["samples"].shape[0]),
+                n_raw_bytes=int(f["raw/bytes"].shape[0]),
+            )
+            # Touch the last chunk of each big dataset: a truncated file fails here.
+            for name in ("samples", "raw/bytes"):
+                ds = f[name]
+                if ds.shape[0]:
+                    ds[ds.shape[0] - 1]
+        except (KeyError, OSError, ValueError, RuntimeError) as exc:
+            raise ConfigError(f"{path}: corrupt benchctl run file ({_short(exc)})") from exc
+    return data
+
+
+def run_file_is_complete(path: Path) -> bool:
+    """True only for a fully written run file at its final name (never a ``.partial``)."""
+    path = Path(path)
+    if path.name.endswith(PARTIAL_SUFFIX) or not path.is_file():
+        return False
+    try:
+        read_run(path)
+    except ConfigError:
+        return False
+    return True

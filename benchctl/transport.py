@@ -1,0 +1,101 @@
+"""Open a bench's serial port from its pyserial URL (no knowledge of what is behind it).
+
+Any URL pyserial understands works: a device path (``/dev/ttyUSB0``, ``COM3``),
+``rfc2217://host:port``, ``socket://host:port``, ``hwgrep://regex``, ``loop://``, and every
+scheme provided by a package registered in the entry-point group ``benchctl.serial_handlers``
+(a package ``pkg`` provides scheme ``x`` with a module ``pkg.protocol_x``).
+
+pyserial swallows an ImportError raised inside a handler module and reports
+"protocol 'x' not known" instead; :func:`open_port` imports the handler itself first so that
+a broken handler is reported with its module name and the real error.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.metadata
+import importlib.util
+
+import serial
+
+from benchctl.bench import BenchConfig
+from benchctl.errors import BenchUnavailable
+
+ENTRY_POINT_GROUP = "benchctl.serial_handlers"
+BUILTIN_PACKAGES = ("serial.urlhandler",)
+
+
+def handler_packages() -> list[str]:
+    """Package names registered in ``benchctl.serial_handlers`` (entry-point values)."""
+    eps = importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)
+    return sorted({ep.value.split(":", 1)[0].strip() for ep in eps})
+
+
+def register_handlers() -> list[str]:
+    """Append the registered handler packages to ``serial.protocol_handler_packages``."""
+    pkgs = handler_packages()
+    for pkg in pkgs:
+        if pkg not in serial.protocol_handler_packages:
+            serial.protocol_handler_packages.append(pkg)
+    return pkgs
+
+
+def url_scheme(url: str) -> str | None:
+    """Lower-cased scheme of a URL (``sim``, ``rfc2217``…), None for a plain device path."""
+    if "://" not in url:
+        return None
+    return url.split("://", 1)[0].lower()
+
+
+def check_handler_import(scheme: str, packages: list[str]) -> None:
+    """Import ``<pkg>.protocol_<scheme>`` for each package; surface real import failures.
+
+    A missing module is fine (another package may provide the scheme); any other error raised
+    while importing an existing handler module becomes a BenchUnavailable naming the module.
+    """
+    for pkg in [*BUILTIN_PACKAGES, *packages]:
+        name = f"{pkg}.protocol_{scheme}"
+        try:
+            if importlib.util.find_spec(pkg) is None:
+                continue
+            if importlib.util.find_spec(name) is None:
+                continue
+        except (ImportError, ValueError) as exc:
+            raise BenchUnavailable(
+                f"serial handler package {pkg!r} cannot be imported: {type(exc).__name__}: {exc}"
+            ) from exc
+        try:
+            importlib.import_module(name)
+        except Exception as exc:
+            raise BenchUnavailable(
+                f"serial handler {name} for '{scheme}://' failed to import: "
+                f"{type(exc).__name__}: {exc}"
+            ) from exc
+        return
+
+
+def open_url(
+    url: str, *, baudrate: int, timeout_s: float, write_timeout_s: float
+) -> serial.SerialBase:
+    """Open a pyserial URL. Raises BenchUnavailable (one line: URL + OS error) on failure."""
+    packages = register_handlers()
+    scheme = url_scheme(url)
+    if scheme is not None:
+        check_handler_import(scheme, packages)
+    try:
+        return serial.serial_for_url(
+            url, baudrate=baudrate, timeout=timeout_s, write_timeout=write_timeout_s
+        )
+    except (serial.SerialException, OSError, ValueError) as exc:
+        detail = " ".join(str(exc).split()) or type(exc).__name__
+        raise BenchUnavailable(f"cannot open port {url}: {detail}") from exc
+
+
+def open_port(bench: BenchConfig) -> serial.SerialBase:
+    """Open the bench's port at its host baud with its read/write timeouts (s)."""
+    return open_url(
+        bench.resolved_url(),
+        baudrate=bench.host_baud(),
+        timeout_s=bench.port.timeout_s,
+        write_timeout_s=bench.port.write_timeout_s,
+    )
