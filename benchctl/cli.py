@@ -7,6 +7,8 @@ this module only assembles them and maps user errors to one-line messages and ex
 
 from __future__ import annotations
 
+import contextlib
+import importlib
 import sys
 
 import typer
@@ -37,14 +39,17 @@ def main() -> None:
         print("benchctl: interrupted", file=sys.stderr)
         sys.exit(EXIT_INTERRUPTED)
     except Exception as exc:  # click usage errors and friends
-        import click
-
-        if isinstance(exc, click.exceptions.Exit):
-            sys.exit(exc.exit_code)
-        if isinstance(exc, click.ClickException):
-            exc.show()
+        # typer >= 0.16 vendors click as typer._click: its exceptions are not click's.
+        click_errors: list[type[BaseException]] = []
+        for mod in ("typer._click.exceptions", "click.exceptions"):
+            with contextlib.suppress(ImportError):
+                click_errors.append(importlib.import_module(mod).ClickException)
+        if isinstance(exc, typer.Exit) or type(exc).__name__ == "Exit":
+            sys.exit(getattr(exc, "exit_code", 0))
+        if isinstance(exc, tuple(click_errors)):
+            exc.show()  # type: ignore[attr-defined]
             sys.exit(2)
-        if isinstance(exc, click.exceptions.Abort):
+        if isinstance(exc, typer.Abort) or type(exc).__name__ == "Abort":
             print("benchctl: aborted", file=sys.stderr)
             sys.exit(EXIT_INTERRUPTED)
         raise
