@@ -1,9 +1,277 @@
-"""`benchctl run` (placeholder until its module lands)."""
+"""`benchctl run`: execute a campaign (see docs/automation.md).
+
+Rendering only: :mod:`benchctl.runner` does the work and calls a reporter. On a TTY the
+reporter draws rich progress bars (campaign: runs done/total + ETA; each bench: frames,
+bytes/s, sync losses); otherwise it prints one plain, timestamped line per event (no control
+codes). ``--json`` prints only the summary JSON on stdout and sends the human text to stderr.
+``--log-file`` appends the plain lines to a file in every mode.
+"""
 
 from __future__ import annotations
 
+import json
+import sys
+import threading
+from pathlib import Path
+from typing import IO, Annotated, Any
+
 import typer
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TaskID,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+from rich.table import Table
+
+from benchctl.errors import ConfigError, UserError
+from benchctl.journal import utc_now_iso
+from benchctl.runner import (
+    CampaignSummary,
+    RetryPolicy,
+    RunOptions,
+    RunOutcome,
+    run_campaign,
+)
+from benchctl.runner import Progress as RunProgress
+from benchctl.spec import RunSpec
+
+
+def _run_label(spec: RunSpec | RunOutcome) -> str:
+    return f"{spec.index:04d}_{spec.run_id}"
+
+
+class LineReporter:
+    """Plain, line-oriented, timestamped events to a stream (and the log file)."""
+
+    def __init__(self, stream: IO[str] | None, log: IO[str] | None) -> None:
+        self.stream = stream
+        self.log = log
+        self.total = 0
+        self.finished = 0
+        self._lock = threading.Lock()
+
+    def emit(self, text: str, *, to_stream: bool = True) -> None:
+        line = f"{utc_now_iso()} {text}"
+        with self._lock:
+            if to_stream and self.stream is not None:
+                print(line, file=self.stream, flush=True)
+            if self.log is not None:
+                print(line, file=self.log, flush=True)
+
+    def note(self, message: str) -> None:
+        self.emit(f"note: {message}")
+
+    def campaign_started(self, total: int, pending: int, benches: list[str]) -> None:
+        self.total = total
+        self.finished = total - pending
+        self.emit(f"campaign: {total} runs, {total - pending} already complete, {pending} to run "
+                  f"on {', '.join(benches)}")
+
+    def run_started(self, bench: str, spec: RunSpec, attempt: int, total: int) -> None:
+        self.emit(f"[{bench}] start {_run_label(spec)} attempt {attempt} (odr {spec.odr_hz:g} Hz, "
+                  f"baud {spec.usart_baud}, spi {spec.spi_hz:g} Hz, axis {spec.axis})")
+
+    def run_progress(self, bench: str, spec: RunSpec, progress: RunProgress) -> None:
+        """Plain mode logs no per-chunk progress (one line per event only)."""
+
+    def attempt_failed(
+        self, bench: str, spec: RunSpec, attempt: int, reason: str, retry_in_s: float | None
+    ) -> None:
+        then = f"; retry in {retry_in_s:.1f} s" if retry_in_s is not None else "; no retry left"
+        self.emit(f"[{bench}] attempt {attempt} of {_run_label(spec)} failed: {reason}{then}")
+
+    def run_finished(self, outcome: RunOutcome) -> None:
+        with self._lock:
+            self.finished += 1
+            n = self.finished
+        extra = ""
+        if outcome.frames is not None:
+            extra += f" frames={outcome.frames}"
+        if outcome.sync_losses is not None:
+            extra += f" sync_losses={outcome.sync_losses}"
+        if outcome.reason:
+            extra += f" reason={outcome.reason!r}"
+        self.emit(f"[{outcome.bench}] {outcome.status} {_run_label(outcome)} ({n}/{self.total})"
+                  f"{extra} file={outcome.file}")
+
+    def close(self) -> None:
+        """Nothing to tear down."""
+
+
+class RichReporter(LineReporter):
+    """Progress bars on a terminal; events also go to the log file as plain lines."""
+
+    def __init__(self, console: Console, log: IO[str] | None) -> None:
+        super().__init__(None, log)
+        self.console = console
+        self.progress = Progress(
+            TextColumn("{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("{task.fields[info]}"),
+            TimeElapsedColumn(),
+            TimeRemainingColumn(),
+            console=console,
+            transient=False,
+        )
+        self.campaign_task: TaskID | None = None
+        self.bench_tasks: dict[str, TaskID] = {}
+
+    def emit(self, text: str, *, to_stream: bool = True) -> None:
+        super().emit(text, to_stream=False)
+        if to_stream and not text.startswith("["):
+            self.progress.console.print(text, markup=False, highlight=False)
+
+    def campaign_started(self, total: int, pending: int, benches: list[str]) -> None:
+        super().campaign_started(total, pending, benches)
+        self.progress.start()
+        self.campaign_task = self.progress.add_task(
+            "campaign", total=total, completed=total - pending, info=""
+        )
+        for b in benches:
+            self.bench_tasks[b] = self.progress.add_task(f"[{b}] idle", total=None, info="")
+
+    def run_started(self, bench: str, spec: RunSpec, attempt: int, total: int) -> None:
+        super().run_started(bench, spec, attempt, total)
+        tid = self.bench_tasks.get(bench)
+        if tid is not None:
+            self.progress.reset(tid, total=None, description=f"[{bench}] {_run_label(spec)} "
+                                f"#{attempt}", info="connecting/configuring")
+
+    def run_progress(self, bench: str, spec: RunSpec, progress: RunProgress) -> None:
+        tid = self.bench_tasks.get(bench)
+        if tid is not None:
+            self.progress.update(
+                tid, total=progress.frames_total, completed=progress.frames,
+                info=f"{progress.phase} {progress.bytes_per_s:,.0f} B/s "
+                     f"sync errors {progress.sync_losses}",
+            )
+
+    def attempt_failed(
+        self, bench: str, spec: RunSpec, attempt: int, reason: str, retry_in_s: float | None
+    ) -> None:
+        super().attempt_failed(bench, spec, attempt, reason, retry_in_s)
+        self.progress.console.print(f"[{bench}] attempt {attempt} failed: {reason}",
+                                    markup=False, highlight=False, style="yellow")
+
+    def run_finished(self, outcome: RunOutcome) -> None:
+        super().run_finished(outcome)
+        if self.campaign_task is not None:
+            self.progress.update(self.campaign_task, completed=self.finished)
+        if outcome.status != "complete":
+            self.progress.console.print(f"[{outcome.bench}] {outcome.status} "
+                                        f"{_run_label(outcome)}: {outcome.reason}",
+                                        markup=False, highlight=False, style="red")
+
+    def close(self) -> None:
+        self.progress.stop()
+
+
+def summary_table(summary: CampaignSummary) -> Table:
+    """The end-of-campaign table (one row per run)."""
+    t = Table(title=f"{summary.campaign}: {summary.status} ({summary.run_dir})")
+    for col in ("run", "bench", "status", "attempts", "frames", "sync losses", "reason"):
+        t.add_column(col)
+    for r in summary.runs:
+        t.add_row(
+            _run_label(r), r.bench or "", r.status + (" (earlier)" if r.skipped else ""),
+            str(r.attempts or ""), "" if r.frames is None else str(r.frames),
+            "" if r.sync_losses is None else str(r.sync_losses), r.reason or "",
+        )
+    return t
+
+
+def _summary_lines(summary: CampaignSummary) -> list[str]:
+    c = summary.counts()
+    lines = [f"summary: {summary.status}: {c['complete']}/{c['total']} complete "
+             f"({c['skipped']} earlier), {c['failed']} failed, {c['aborted']} aborted, "
+             f"{c['pending']} not run; exit {summary.exit_code}; {summary.run_dir}"]
+    lines += [f"  {_run_label(r)} {r.status} bench={r.bench} reason={r.reason!r}"
+              for r in summary.runs if r.status != "complete"]
+    return lines
 
 
 def register(app: typer.Typer) -> None:
-    """Register this module's commands on the app."""
+    """Register ``benchctl run``."""
+
+    @app.command("run")
+    def run_cmd(
+        campaign: Annotated[Path, typer.Argument(help="campaign YAML file")],
+        resume_dir: Annotated[
+            Path | None,
+            typer.Argument(help="with --resume: the run directory (default: latest of this "
+                                "campaign)", show_default=False),
+        ] = None,
+        bench: Annotated[
+            list[Path] | None,
+            typer.Option("--bench", help="bench config (repeat for several benches in parallel)"),
+        ] = None,
+        out: Annotated[Path | None, typer.Option("--out", help="output root")] = None,
+        resume: Annotated[bool, typer.Option("--resume", help="continue a run directory: "
+                                             "`--resume [DIR]`")] = False,
+        force: Annotated[bool, typer.Option("--force", help="resume although the campaign "
+                                            "or bench config changed (recorded)")] = False,
+        fail_fast: Annotated[bool, typer.Option("--fail-fast", help="stop after the first "
+                                                "run that fails")] = False,
+        json_out: Annotated[bool, typer.Option("--json", help="print only a JSON summary on "
+                                               "stdout")] = False,
+        log_file: Annotated[Path | None, typer.Option("--log-file", help="append timestamped "
+                                                      "log lines here")] = None,
+        retries: Annotated[int, typer.Option("--retries", min=0, help="extra attempts per "
+                                             "failed run")] = 2,
+        backoff: Annotated[float, typer.Option("--backoff", min=0.0, help="first retry wait, s "
+                                               "(doubles each attempt)")] = 1.0,
+        backoff_max: Annotated[float, typer.Option("--backoff-max", min=0.0, help="longest "
+                                                   "retry wait, s")] = 30.0,
+    ) -> None:
+        """Run a campaign on its bench(es); exit 0 only if every run completed."""
+        if resume_dir is not None and not resume:
+            raise ConfigError(f"unexpected argument {resume_dir} (a run directory is only "
+                              "taken after --resume)")
+        human: IO[str] = sys.stderr if json_out else sys.stdout
+        log: IO[str] | None = None
+        if log_file is not None:
+            try:
+                log = open(log_file, "a", encoding="utf-8")  # noqa: SIM115 (closed below)
+            except OSError as exc:
+                raise ConfigError(f"--log-file {log_file}: {exc.strerror}") from exc
+        console = Console(file=human)
+        reporter: LineReporter = (
+            RichReporter(console, log) if human.isatty() else LineReporter(human, log)
+        )
+        opts = RunOptions(
+            campaign=campaign, benches=list(bench or []), out=out, resume=resume,
+            resume_dir=resume_dir, force=force, fail_fast=fail_fast,
+            policy=RetryPolicy(retries=retries, backoff_s=backoff, max_backoff_s=backoff_max),
+        )
+        try:
+            try:
+                summary = run_campaign(opts, reporter)
+            finally:
+                reporter.close()
+            for line in _summary_lines(summary):
+                reporter.emit(line, to_stream=False)
+            if human.isatty():
+                console.print(summary_table(summary))
+            else:
+                for line in _summary_lines(summary):
+                    print(line, file=human, flush=True)
+            if json_out:
+                payload: dict[str, Any] = summary.as_dict()
+                print(json.dumps(payload, indent=2), flush=True)
+        except Exception as exc:
+            if log is not None:
+                reporter.emit(f"error: {exc}", to_stream=False)
+            if json_out and isinstance(exc, UserError):
+                print(json.dumps({"campaign": str(campaign), "status": "error",
+                                  "exit_code": exc.exit_code, "error": str(exc)}), flush=True)
+            raise
+        finally:
+            if log is not None:
+                log.close()
+        sys.exit(summary.exit_code)
