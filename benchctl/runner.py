@@ -405,9 +405,14 @@ class DeviceBackend:
         return write_run(path, record, ctx)
 
     def is_complete(self, path: Path) -> bool:
-        from benchctl.store import run_file_is_complete
+        from benchctl.store import read_run, run_file_is_complete
 
-        return run_file_is_complete(path)
+        if not run_file_is_complete(path):
+            return False
+        try:
+            return read_run(path).status == "complete"
+        except ConfigError:
+            return False
 
 
 # ----------------------------------------------------------------------------- campaign level
