@@ -1,0 +1,85 @@
+/* The command protocol v1 (docs/protocol.md): command handlers, stream scheduler, counters.
+ * Portable: everything hardware-specific goes through fw_port_t and the ADXL346 bus. */
+#ifndef FW_H
+#define FW_H
+
+#include "adxl346.h"
+#include "fw_line.h"
+#include "fw_types.h"
+
+#ifndef FW_VERSION
+#define FW_VERSION "1.0.0"
+#endif
+#ifndef FW_BUILD
+#define FW_BUILD "unknown"
+#endif
+
+/** Every frame this many frames into a stream the firmware re-reads DEVID (mid-stream check). */
+#define FW_DEVID_CHECK_FRAMES 4096u
+
+/** What the core needs from a board (STM32F103, QEMU or the host SIL). */
+typedef struct {
+    void *ctx;
+    /** Write one byte to the transmit data register (the caller has waited with tx_wait). */
+    void (*put)(void *ctx, uint8_t b);
+    /** Wait (bounded) until the next byte may be written: TC = transmission complete, B2B = TXE. */
+    void (*tx_wait)(void *ctx, fw_pacing_t p);
+    /** Program a new USART BRR (the transmitter is idle). */
+    void (*set_brr)(void *ctx, uint32_t brr);
+    /** Program the SPI prescaler (2..256). */
+    void (*set_spi_div)(void *ctx, uint32_t div);
+    /** Free-running MCU time base in ticks of tick_hz. */
+    uint64_t (*ticks)(void *ctx);
+    uint32_t tick_hz;      /**< ticks per second (reported as TICKHZ) */
+    uint32_t usart_clk_hz; /**< USART1 kernel clock (72 MHz on the bench) */
+    uint32_t spi_clk_hz;   /**< SPI1 kernel clock (72 MHz on the bench) */
+    const char *board;     /**< board name in *IDN? */
+} fw_port_t;
+
+typedef enum { FW_IDLE = 0, FW_STREAM_SETTLE = 1, FW_STREAM_RUN = 2 } fw_state_t;
+
+typedef struct {
+    const fw_port_t *port;
+    adxl_t adxl;
+    fw_line_t line;
+    /* configuration */
+    uint8_t rate_code;
+    uint8_t range_code;
+    uint8_t full_res;
+    uint8_t axis;
+    uint8_t readmode;
+    uint8_t pacing;
+    uint32_t spi_div;
+    uint32_t brr;
+    /* baud switch */
+    uint8_t baud_pending;
+    uint64_t baud_switch_tick;
+    /* stream */
+    uint8_t state;
+    uint8_t stop_req;
+    uint8_t stream_error;
+    uint32_t stream_n;
+    uint32_t stream_sent;
+    uint32_t ignored;
+    uint64_t settle_deadline;
+    uint64_t t0;
+    uint64_t t_next;
+    uint8_t sample[2];
+    /* counters since power-up */
+    uint32_t frames_total;
+    uint32_t cmderr;
+    uint32_t baudfb;
+    volatile uint32_t rxerr; /**< incremented by the board's receive interrupt */
+    volatile uint32_t rxovf; /**< incremented by the board's receive interrupt */
+} fw_t;
+
+/** Power-up: default configuration, USART at 115200, sensor probed and configured. */
+void fw_init(fw_t *fw, const fw_port_t *port, adxl_bus_t bus);
+/** Feed one received byte (from the main loop, not from an interrupt). */
+void fw_rx_byte(fw_t *fw, uint8_t b);
+/** Run the scheduler once: one stream frame, settle polling, baud-switch timeout. */
+void fw_step(fw_t *fw);
+/** 1 while a stream is running (settling or sending frames). */
+int fw_streaming(const fw_t *fw);
+
+#endif
