@@ -382,11 +382,13 @@ class Device:
             self.ping()
         except DeviceError as exc:
             raise DeviceError(
-                f"baud switch to {achieved} failed ({first_error}) and the device does not "
+                f"baud switch to {baud} (achieved {achieved}) failed ({first_error}) and the "
+                "device does not "
                 f"answer at the default {mcu.default_baud} baud either ({exc})"
             ) from exc
         raise DeviceError(
-            f"baud switch to {achieved} failed: no answer at the new rate ({first_error}); "
+            f"baud switch to {baud} (achieved {achieved}) failed: no answer at the new rate "
+            f"({first_error}); "
             f"the device fell back to {mcu.default_baud} baud"
         )
 

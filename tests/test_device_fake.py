@@ -1,10 +1,11 @@
 """A scripted in-memory board behind a pyserial SerialBase, for device-client unit tests.
 
 ``FakeBoard`` implements the protocol subset the client uses (docs/protocol.md), with
-fault switches; ``FakeSerial`` is the pyserial object the client talks to. Output is
-produced instantly (streams too), except ``STREAM 0`` which yields frames chunk by chunk
-until STOP. A host/board baud mismatch silences both directions, like a real UART link
-that only produces framing errors. The tests at the bottom check the fake itself.
+fault switches; ``FakeSerial`` is the pyserial object the client talks to. Replies are
+produced instantly; a stream yields ``chunk_frames`` frames per read until it has sent its
+frames (or STOP arrives), then the END line. A host/board baud mismatch silences both
+directions, like a real UART link that only produces framing errors.
+The tests at the bottom check the fake itself.
 """
 
 from __future__ import annotations
@@ -60,6 +61,9 @@ class FakeBoard:
     confirm_deadline: float | None = None
     streaming: bool = False
     stream_sent: int = 0
+    stream_target: int = 0  # frames requested (0 = until STOP)
+    chunk_frames: int = 500  # frames produced per read while streaming
+    ignored: int = 0  # command lines received during the current stream
     commands: list[str] = field(default_factory=list)
     sample_values: list[int] = field(default_factory=list)  # every sample streamed
 
@@ -187,13 +191,10 @@ class FakeBoard:
             head = f"OK STREAM {n}\r\n".encode()
             if self.faults.silent_stream:
                 return head, None
-            if n == 0:
-                self.streaming = True
-                self.stream_sent = 0
-                return head, None
-            body = self.frames(n)
-            tail = b"" if self.faults.no_end else self.end_line(n, "DONE")
-            return head + body + tail, None
+            self.streaming = True
+            self.stream_target = n
+            self.stream_sent = 0
+            return head, None
         return err(100, "unknown command")
 
 
@@ -239,8 +240,22 @@ class FakeSerial(SerialBase):
         board = self.board
         board.check_fallback()
         if board.streaming and len(self._out) < 3000 and self._linked():
-            self._send(board.frames(500))
-            board.stream_sent += 500
+            n = board.chunk_frames
+            if board.stream_target:
+                n = min(n, board.stream_target - board.stream_sent)
+            self._send(board.frames(n))
+            board.stream_sent += n
+            if board.stream_target and board.stream_sent >= board.stream_target:
+                board.streaming = False
+                if not board.faults.no_end:
+                    self._send(board.end_line(board.stream_sent, "DONE"))
+                    self._send_busy()
+
+    def _send_busy(self) -> None:
+        if self.board.ignored:
+            self._send(f"ERR 104 busy: {self.board.ignored} command(s) ignored during stream\r\n"
+                       .encode())
+            self.board.ignored = 0
 
     def write(self, data: bytes) -> int:
         board = self.board
@@ -265,6 +280,9 @@ class FakeSerial(SerialBase):
             if line.upper() == "STOP":
                 board.streaming = False
                 self._send(board.end_line(board.stream_sent, "STOPPED"))
+                self._send_busy()
+            elif line:
+                board.ignored += 1
             return
         reply, new_baud = board.execute(line)
         if reply.startswith(b"OK") and board.confirm_deadline is not None:
@@ -307,7 +325,7 @@ def test_fake_board_answers_ping_and_streams() -> None:
     ser.write(b"PING\n")
     assert ser.read(100) == b"OK PONG\r\n"
     ser.write(b"STREAM 4\n")
-    data = ser.read(1000)
+    data = ser.read(1000) + ser.read(1000)
     assert data.startswith(b"OK STREAM 4\r\n")
     assert data.endswith(b"STATUS=DONE\r\n")
     assert len(data) == len(b"OK STREAM 4\r\n") + 12 + len(board.end_line(4, "DONE"))
