@@ -25,3 +25,9 @@ $(BUILD)/host/test_core: tests/test_core.c tests/harness.h $(CORE_SRC) $(FAKE_SR
 
 host-test: $(BUILD)/host/test_core
 	$(BUILD)/host/test_core
+
+$(BUILD)/host/benchctl-sil: host/sil.c $(CORE_SRC) $(FAKE_SRC) $(HOST_SRC) core/*.h fake/*.h host/*.h
+	@mkdir -p $(@D)
+	$(HOST_CC) $(HOST_CFLAGS) host/sil.c $(CORE_SRC) $(FAKE_SRC) $(HOST_SRC) -o $@ -lutil
+
+sil: $(BUILD)/host/benchctl-sil

@@ -57,6 +57,10 @@ void vboard_init(vboard_t *vb, const char *board, uint32_t seed,
     vb->port.usart_clk_hz = VBOARD_CLK_HZ;
     vb->port.spi_clk_hz = VBOARD_CLK_HZ;
     vb->port.board = board;
+}
+
+void vboard_boot(vboard_t *vb)
+{
     adxl_bus_t bus = {vb_spi_xfer, vb};
     fw_init(&vb->fw, &vb->port, bus);
 }

@@ -26,9 +26,11 @@ typedef struct {
     fw_t fw;
 } vboard_t;
 
-/** Set up the board and power the firmware up (fw_init). */
+/** Set up the board (clock 0, fake sensor present at 0.972); vb->sensor may be adjusted next. */
 void vboard_init(vboard_t *vb, const char *board, uint32_t seed,
                  void (*sink)(void *ctx, uint8_t b), void *sink_ctx);
+/** Power the firmware up (fw_init: defaults, 115200, sensor probed and configured). */
+void vboard_boot(vboard_t *vb);
 /** Let idle time pass: the clock moves to t (never backwards). */
 void vboard_idle_until(vboard_t *vb, uint64_t t_ps);
 /** The firmware's achieved USART baud (from its BRR). */

@@ -36,6 +36,7 @@ static tb_t *tb_new(void)
 {
     tb_t *tb = calloc(1, sizeof *tb);
     vboard_init(&tb->vb, "host-test", 1, tb_sink, tb);
+    vboard_boot(&tb->vb);
     return tb;
 }
 
@@ -507,8 +508,10 @@ static void test_stop_busy_missing(void)
     free(tb);
 
     /* sensor missing: reported, STREAM refused, everything else works */
-    tb = tb_new();
+    tb = calloc(1, sizeof *tb);
+    vboard_init(&tb->vb, "host-test", 1, tb_sink, tb);
     tb->vb.sensor.present = 0;
+    vboard_boot(&tb->vb);
     CHECK(strstr(tb_cmd(tb, "*IDN?"), ",host-test,DEVID=0x00\r\n"));
     CHECK_STR(tb_cmd(tb, "STREAM 10"), "ERR 105 sensor missing (DEVID=0x00)\r\n");
     CHECK(strstr(tb_cmd(tb, "STAT?"), " SENSOR=MISSING DEVID=0x00\r\n"));
