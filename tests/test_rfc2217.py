@@ -10,6 +10,7 @@ port (for ``sim://``: its ``_reconfigure_port``).
 from __future__ import annotations
 
 import contextlib
+import json
 import socket
 import threading
 from pathlib import Path
@@ -17,7 +18,9 @@ from pathlib import Path
 import pytest
 import serial
 import serial.rfc2217
+from test_runner_cli import run_cli, write_bench, write_campaign
 
+from benchctl.store import read_run
 from benchctl.transport import register_handlers
 
 
@@ -146,4 +149,24 @@ def test_reconnect_reaches_the_server_again(loop_server: Rfc2217Server) -> None:
     assert loop_server.connections == 2
 
 
-_ = Path  # (paths used by the campaign tests below)
+@pytest.mark.slow
+def test_campaign_through_rfc2217_with_baud_switches(tmp_path: Path) -> None:
+    srv = Rfc2217Server("sim://rfc?seed=5")
+    try:
+        bench = write_bench(tmp_path, "remote", srv.address, timeout_s=1.0)
+        camp = write_campaign(tmp_path, "remote", frames=500, odr="[100]",
+                              baud="[115200, 230400, 57600]")
+        r = run_cli(tmp_path, camp, "--bench", bench, "--out", "out", "--json", timeout=120)
+        assert r.returncode == 0, r.stderr
+        s = json.loads(r.stdout)
+        assert s["counts"]["complete"] == 3
+        # the protocol's BAUD switches reached the simulated UART through RFC 2217
+        assert 230400 in srv.baud_changes and 57600 in srv.baud_changes
+        d = Path(s["run_dir"])
+        for p in sorted((d / "runs").iterdir()):
+            data = read_run(p)
+            assert data.status == "complete" and data.n_samples == 500
+            assert data.bench.port.url == srv.address
+            assert (data.redecode() == data.samples).all()
+    finally:
+        srv.close()

@@ -1,0 +1,68 @@
+"""Crash safety: `kill -9` at seeded random moments, then `--resume`, until the campaign is done.
+
+After every kill: each file at a complete-run name is a complete run file, files seen complete
+earlier are byte-identical (sha256), and no `.partial` file reads as complete. At the end every
+run of the plan is complete and no file finished before a kill was ever touched again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import random
+import time
+from pathlib import Path
+
+import pytest
+from test_runner_cli import run_cli, start_cli, write_bench, write_campaign
+
+from benchctl.store import read_run, run_file_is_complete
+
+KILLS_PER_TEST = 10  # x 2 seeds = 20 kills
+
+
+def _check_dir(run_dir: Path, known: dict[str, str]) -> None:
+    runs = run_dir / "runs"
+    if not runs.is_dir():
+        return
+    for p in sorted(runs.iterdir()):
+        if ".partial" in p.name:
+            assert not run_file_is_complete(p), p
+            continue
+        if not p.name.endswith(".h5") or ".attempt" in p.name:
+            continue
+        assert run_file_is_complete(p) and read_run(p).status == "complete", p
+        digest = hashlib.sha256(p.read_bytes()).hexdigest()
+        assert known.setdefault(p.name, digest) == digest, f"{p.name} changed after a kill"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [11, 12])
+def test_kill9_at_random_moments_then_resume(tmp_path: Path, seed: int) -> None:
+    rng = random.Random(seed)
+    bench = write_bench(tmp_path, "k", f"sim://kill{seed}?seed={seed}&realtime=1")
+    camp = write_campaign(tmp_path, "k", frames=600, odr="[100, 200, 400]",
+                          baud="[115200, 230400]")
+    latest = tmp_path / "out" / "k" / "latest"
+    base = [camp, "--bench", bench, "--out", "out", "--retries", "0"]
+    known: dict[str, str] = {}
+    kills_with_files = 0
+    for _ in range(KILLS_PER_TEST):
+        resume = ["--resume"] if latest.exists() else []
+        proc = start_cli(tmp_path, *base, *resume)
+        time.sleep(rng.uniform(0.2, 2.2))
+        proc.kill()
+        proc.communicate()
+        if latest.exists():
+            before = len(known)
+            _check_dir(latest.resolve(), known)
+            kills_with_files += int(before > 0)
+    r = run_cli(tmp_path, *base, "--resume", "--json")
+    assert r.returncode == 0, r.stderr
+    d = latest.resolve()
+    _check_dir(d, known)
+    complete = [p for p in (d / "runs").iterdir()
+                if p.name.endswith(".h5") and ".attempt" not in p.name]
+    assert len(complete) == 6 and len(known) == 6
+    assert kills_with_files > 0  # some kills happened after runs had been completed
+    for p in (d / "runs").iterdir():
+        assert ".partial" not in p.name  # resume cleaned up the interrupted writes
