@@ -82,9 +82,11 @@ def open_url(
     scheme = url_scheme(url)
     if scheme is not None:
         check_handler_import(scheme, packages)
+    # pyserial's rfc2217 client raises NotImplementedError for any write timeout
+    write_timeout = None if scheme == "rfc2217" else write_timeout_s
     try:
         return serial.serial_for_url(
-            url, baudrate=baudrate, timeout=timeout_s, write_timeout=write_timeout_s
+            url, baudrate=baudrate, timeout=timeout_s, write_timeout=write_timeout
         )
     except (serial.SerialException, OSError, ValueError) as exc:
         detail = " ".join(str(exc).split()) or type(exc).__name__
