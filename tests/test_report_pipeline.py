@@ -1,0 +1,97 @@
+"""Pipeline pieces: finding results, re-decoding raw bytes, the time base."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_report_fixtures import make_results_dir, make_run_file
+
+from benchctl import pipeline
+from benchctl.errors import ConfigError
+from benchctl.store import read_run
+
+
+def test_decode_and_verify_matches_stored(tmp_path: Path) -> None:
+    p = make_run_file(tmp_path / "0000_a.h5", n_frames=50_000)
+    run = read_run(p)
+    dec = pipeline.decode_and_verify(p, run.n_samples)
+    assert dec.matches_stored
+    assert dec.frames == 50_000 and dec.sync_losses == 0
+    np.testing.assert_array_equal(dec.samples, run.samples)
+    assert "identical to the stored samples" in dec.check
+
+
+def test_decode_and_verify_small_blocks_and_corruption(tmp_path: Path, monkeypatch) -> None:
+    p = make_run_file(tmp_path / "0000_a.h5", n_frames=30_000, corrupt_sample=12_345)
+    monkeypatch.setattr(pipeline, "DECODE_BLOCK_BYTES", 3001)  # blocks cut frames apart
+    run = read_run(p)
+    dec = pipeline.decode_and_verify(p, run.n_samples)
+    assert not dec.matches_stored
+    assert "differ from the stored samples at sample 12345" in dec.check
+    # the analysis input is the re-decoded value, not the corrupted stored one
+    assert dec.samples[12_345] == run.samples[12_345] ^ 0x10
+
+
+def test_frame_rate_from_mcu_ticks(tmp_path: Path) -> None:
+    p = make_run_file(tmp_path / "0000_a.h5", n_frames=31_518, baud=105000)
+    run = read_run(p)
+    rate, duration, base = pipeline.frame_rate_hz(run, 31_518)
+    assert base == "mcu"
+    assert rate == pytest.approx(72e6 / 686 / 33.3, rel=1e-6)  # achieved baud / 33.3 bit times
+    assert duration == pytest.approx(10.0, rel=1e-3)
+
+
+def test_discover_keeps_complete_runs_and_unfinished_attempts(tmp_path: Path) -> None:
+    d = make_results_dir(tmp_path, [
+        {"n_frames": 1000},
+        {"n_frames": 1000, "status": "failed", "error": "timeout"},
+    ])
+    runs = d / "runs"
+    # a retried run: failed attempt 1, then complete
+    make_run_file(runs / "0002_r002.attempt1.failed.h5", n_frames=10, index=2, run_id="r002",
+                  status="failed", error="x")
+    make_run_file(runs / "0002_r002.h5", n_frames=1000, index=2, run_id="r002")
+    make_run_file(runs / "0001_r001.attempt2.failed.h5", n_frames=10, index=1, run_id="r001",
+                  status="failed", error="second")
+    names = [p.name for p in pipeline.discover_run_files(d)]
+    assert names == ["0000_r000.h5", "0001_r001.attempt2.failed.h5", "0002_r002.h5"]
+
+
+def test_resolve_results_dir_variants(tmp_path: Path) -> None:
+    d = make_results_dir(tmp_path / "results", [{"n_frames": 100}], campaign="c1")
+    assert pipeline.resolve_results_dir(d) == d
+    assert pipeline.resolve_results_dir(tmp_path / "results" / "c1") == d.resolve()
+    assert pipeline.resolve_results_dir(tmp_path / "results").resolve() == d.resolve()
+    cwd = os.getcwd()
+    try:
+        os.chdir(tmp_path)
+        assert pipeline.resolve_results_dir(None).resolve() == d.resolve()
+    finally:
+        os.chdir(cwd)
+
+
+@pytest.mark.parametrize("kind", ["missing", "file", "empty"])
+def test_resolve_results_dir_errors(tmp_path: Path, kind: str) -> None:
+    target = tmp_path / "x"
+    if kind == "file":
+        target.write_text("hi")
+    elif kind == "empty":
+        target.mkdir()
+    with pytest.raises(ConfigError) as exc:
+        pipeline.resolve_results_dir(target)
+    assert str(target) in str(exc.value)
+    assert "\n" not in str(exc.value)
+
+
+def test_campaign_analysis_section() -> None:
+    assert pipeline.campaign_analysis_section("name: a\nanalysis:\n  x: 1\n") == {"x": 1}
+    assert pipeline.campaign_analysis_section("name: a\n") == {}
+    assert pipeline.campaign_analysis_section(": : :\n  - [") == {}
+
+
+def test_jobs_must_be_positive() -> None:
+    with pytest.raises(ConfigError, match="--jobs"):
+        pipeline.analyse_files([], jobs=0)
