@@ -1,0 +1,174 @@
+"""Fault injection for the simulated bench (seeded, deterministic for a seed).
+
+Faults come from the bench config (``simulator.faults: {...}``) and/or the port URL
+(``sim://…?fault.drop=1e-4``; URL values override the config). Every parameter is documented
+in docs/simulator.md. All random decisions draw from per-fault ``numpy`` Generators with
+``Generator.random`` only (one float64 per decision), so the decisions depend on the byte
+*order*, never on how the host chunks its reads.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+
+class FaultConfig(BaseModel):
+    """Faults of one simulated device. Defaults: no faults."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    drop: float = Field(0.0, ge=0, le=1, description="probability a device->host byte is lost")
+    flip: float = Field(
+        0.0, ge=0, le=1, description="probability a device->host byte has one bit flipped"
+    )
+    garbage_rate: float = Field(
+        0.0, ge=0, description="garbage bursts per second of stream (Poisson), 1/s"
+    )
+    garbage_len: tuple[int, int] = Field(
+        (1, 16), description="burst length range in bytes, inclusive (URL: '4-32' or '8')"
+    )
+    disconnect_after: int | None = Field(
+        None, ge=0, description="the port dies after this many device->host bytes (one-shot)"
+    )
+    reset_after: int | None = Field(
+        None, ge=0, description="the device resets after sending this many bytes (one-shot)"
+    )
+    reset_at: float | None = Field(
+        None, ge=0, description="the device resets at this device time, s (one-shot)"
+    )
+    unresponsive: bool = Field(False, description="the device reads nothing and answers nothing")
+    baud_skew_pct: float = Field(
+        0.0, gt=-50, lt=50, description="MCU clock error, % (5 -> every MCU rate is 5 % fast)"
+    )
+    sensor_missing: bool = Field(False, description="no sensor on SPI: DEVID and data read 0x00")
+
+    @field_validator("garbage_len", mode="before")
+    @classmethod
+    def _parse_len(cls, v: Any) -> Any:
+        if isinstance(v, str):
+            parts = v.replace("..", "-").split("-")
+            try:
+                nums = [int(p) for p in parts if p.strip() != ""]
+            except ValueError as exc:
+                raise ValueError(f"expected 'N' or 'MIN-MAX', got {v!r}") from exc
+            if len(nums) == 1:
+                return (nums[0], nums[0])
+            if len(nums) == 2:
+                return (nums[0], nums[1])
+            raise ValueError(f"expected 'N' or 'MIN-MAX', got {v!r}")
+        if isinstance(v, int):
+            return (v, v)
+        return v
+
+    @model_validator(mode="after")
+    def _check_len(self) -> FaultConfig:
+        lo, hi = self.garbage_len
+        if not 1 <= lo <= hi:
+            raise ValueError(f"garbage_len must satisfy 1 <= min <= max, got {lo}-{hi}")
+        return self
+
+    @property
+    def clock_factor(self) -> float:
+        """MCU clock factor (1 + skew): every MCU duration is divided by it."""
+        return 1.0 + self.baud_skew_pct / 100.0
+
+
+FAULT_NAMES: tuple[str, ...] = tuple(FaultConfig.model_fields)
+
+
+class OutputFaults:
+    """Per-byte transforms of the device->host byte stream (in wire order).
+
+    Order: garbage bursts (stream only) are inserted first, then bytes received at an
+    incompatible baud become garbage, then drops, then bit flips.
+    """
+
+    def __init__(self, cfg: FaultConfig, seed: int) -> None:
+        self.cfg = cfg
+        self._rng_drop = np.random.default_rng([seed, 0xD1])
+        self._rng_flip = np.random.default_rng([seed, 0xF1])
+        self._rng_garble = np.random.default_rng([seed, 0x6A])
+        self._rng_burst = np.random.default_rng([seed, 0xB5])
+        self._next_burst_t = self._draw_gap(0.0)
+        self.bursts = 0
+        self.dropped = 0
+        self.flipped = 0
+
+    def _draw_gap(self, t: float) -> float:
+        if self.cfg.garbage_rate <= 0:
+            return float("inf")
+        u = float(self._rng_burst.random())
+        return t - np.log1p(-u) / self.cfg.garbage_rate
+
+    def insert_bursts(
+        self, data: np.ndarray, times: np.ndarray, t_prev: float, in_stream: bool
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Insert garbage bursts whose time falls in (t_prev, times[-1]] (only in streams)."""
+        if self.cfg.garbage_rate <= 0 or len(times) == 0:
+            return data, times
+        t_last = float(times[-1])
+        if self._next_burst_t > t_last:
+            return data, times
+        pieces: list[np.ndarray] = []
+        tpieces: list[np.ndarray] = []
+        start = 0
+        lo, hi = self.cfg.garbage_len
+        while self._next_burst_t <= t_last:
+            tb = self._next_burst_t
+            self._next_burst_t = self._draw_gap(tb)
+            if not in_stream or tb <= t_prev:
+                continue
+            idx = int(np.searchsorted(times, tb, side="left"))
+            n = lo + int(self._rng_burst.random() * (hi - lo + 1))
+            n = min(n, hi)
+            junk = np.floor(self._rng_burst.random(n) * 256).astype(np.uint8)
+            pieces.append(data[start:idx])
+            tpieces.append(times[start:idx])
+            pieces.append(junk)
+            tpieces.append(np.full(n, times[min(idx, len(times) - 1)]))
+            start = idx
+            self.bursts += 1
+        pieces.append(data[start:])
+        tpieces.append(times[start:])
+        return np.concatenate(pieces), np.concatenate(tpieces)
+
+    def garble(self, data: np.ndarray) -> np.ndarray:
+        """Bytes received at an incompatible baud: deterministic seeded garbage."""
+        return np.floor(self._rng_garble.random(len(data)) * 256).astype(np.uint8)
+
+    def drop_flip(self, data: np.ndarray) -> np.ndarray:
+        """Apply byte drops then single-bit flips."""
+        if self.cfg.drop > 0 and len(data):
+            keep = self._rng_drop.random(len(data)) >= self.cfg.drop
+            self.dropped += int(len(data) - keep.sum())
+            data = data[keep]
+        if self.cfg.flip > 0 and len(data):
+            u = self._rng_flip.random(len(data))
+            hit = u < self.cfg.flip
+            if hit.any():
+                # reuse the uniform draw: within [0, p) its position picks the bit
+                bit = np.minimum((u[hit] / self.cfg.flip * 8).astype(np.int64), 7)
+                data = data.copy()
+                data[hit] ^= (1 << bit).astype(np.uint8)
+                self.flipped += int(hit.sum())
+        return data
+
+
+class InputGarbler:
+    """Host->device bytes at an incompatible baud: framing errors or wrong values (seeded)."""
+
+    #: Probability that a mismatched byte is flagged as a framing error (and discarded).
+    FRAMING_ERROR_P = 0.5
+
+    def __init__(self, seed: int) -> None:
+        self._rng = np.random.default_rng([seed, 0x1A])
+
+    def garble(self, byte: int) -> int | None:
+        """The byte the device's USART delivers, or None for a framing error."""
+        u = float(self._rng.random())
+        if u < self.FRAMING_ERROR_P:
+            return None
+        return int((u - self.FRAMING_ERROR_P) / (1 - self.FRAMING_ERROR_P) * 256) & 0xFF

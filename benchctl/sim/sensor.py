@@ -1,0 +1,297 @@
+"""The simulated ADXL346: register file + output data as a function of (virtual) time.
+
+Physics (all per axis): acceleration a(n) = orientation_g + noise(n) in g at update index n,
+counts = a x lsb_per_g(range, full_res) x (1 + sensitivity_error) + OFSx x 4 x lsb_per_g/256
++ offset_lsb, rounded to the nearest LSB, saturated to the range's word width, LSB forced to 0
+where the datasheet says so (1600/3200 Hz in full-res or ±2 g), left-justified when
+DATA_FORMAT.JUSTIFY = 1, stored as 16-bit two's complement, low byte in DATAx0.
+
+Timing: after Measure is set (or BW_RATE changes while measuring) a new *epoch* starts; update
+index 0 happens at ``t_start + wakeup_s + u / f_update`` (u uniform in [0, 1), seeded), then
+every ``1 / f_update`` with ``f_update = ODR x profile.sensor.odr_clock_factor``. Between
+updates (and while not measuring) the data registers hold their last value.
+
+Noise is generated lazily, in blocks of ``block_updates`` updates per axis, by one
+``noise.NoiseGenerator(params, f_update, default_rng([seed, axis, epoch]))`` per axis and epoch
+(``.next(block_updates)`` per block): blocks concatenate seamlessly, memory stays bounded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from benchctl import adxl346 as ax
+from benchctl.sim import noise
+from benchctl.sim.config import SimSensorConfig
+
+AXES = ("x", "y", "z")
+#: Register reset values that are not 0x00 (ADXL345/346 datasheet).
+_RESET_VALUES = {ax.REG_BW_RATE: ax.BW_RATE_RESET, ax.REG_INT_SOURCE: 0x02}
+_READ_ONLY = {ax.REG_DEVID, ax.REG_INT_SOURCE, ax.REG_FIFO_STATUS, *range(0x32, 0x38), 0x3C}
+_OFS_REG = {"x": ax.REG_OFSX, "y": ax.REG_OFSY, "z": ax.REG_OFSZ}
+#: Offset register weight: 15.6 mg/LSB = 4 full-resolution LSB.
+OFS_FULL_RES_LSB = 4.0
+
+
+class _AxisSeries:
+    """Acceleration (g) at update indices 0, 1, 2, … of one axis in one epoch, lazily."""
+
+    def __init__(
+        self,
+        params: noise.NoiseParams,
+        base_g: float,
+        gain: float,
+        fs_hz: float,
+        seed_key: list[int],
+        block: int,
+    ) -> None:
+        self.params = params
+        self.base_g = base_g
+        self.gain = gain
+        self.fs_hz = fs_hz
+        self.seed_key = seed_key
+        self.block = block
+        self._blocks: dict[int, np.ndarray] = {}
+        self._restart()
+
+    def _restart(self) -> None:
+        rng = np.random.default_rng(self.seed_key)
+        self._gen = noise.NoiseGenerator(self.params, self.fs_hz, rng)
+        self._next = 0
+        self._blocks.clear()
+
+    def _gen_next(self) -> np.ndarray:
+        vals = self._gen.next(self.block)
+        arr = self.base_g + self.gain * np.asarray(vals, dtype=np.float64)
+        self._blocks[self._next] = arr
+        self._next += 1
+        return arr
+
+    def _get_block(self, b: int) -> np.ndarray:
+        if b in self._blocks:
+            return self._blocks[b]
+        if b < self._next:  # evicted: regenerate the deterministic sequence from the start
+            self._restart()
+        while self._next < b:
+            self._gen_next()
+            self._blocks.pop(self._next - 3, None)
+        return self._gen_next()
+
+    def values(self, n: np.ndarray) -> np.ndarray:
+        """Acceleration (g) at update indices ``n`` (int64, >= 0, any order)."""
+        if n.size == 0:
+            return np.zeros(0)
+        b0 = int(n.min()) // self.block
+        b1 = int(n.max()) // self.block
+        for b in list(self._blocks):
+            if b < b0 - 1:
+                del self._blocks[b]
+        if b0 == b1:
+            return self._get_block(b0)[n - b0 * self.block]
+        span = np.concatenate([self._get_block(b) for b in range(b0, b1 + 1)])
+        return span[n - b0 * self.block]
+
+
+@dataclass
+class Epoch:
+    """One stretch of continuous measurement at a fixed rate."""
+
+    number: int
+    t_start: float  # s: Measure set / rate changed
+    t0: float  # s: time of update index 0
+    f_update_hz: float
+    series: dict[str, _AxisSeries] = field(default_factory=dict)
+
+    def index_at(self, t: np.ndarray) -> np.ndarray:
+        """Update index holding the data registers at times ``t`` (-1 before index 0)."""
+        n = np.floor((t - self.t0) * self.f_update_hz).astype(np.int64)
+        return np.maximum(n, -1)
+
+
+class Adxl346Model:
+    """Register-level ADXL346 model with time-dependent data registers."""
+
+    def __init__(
+        self, cfg: SimSensorConfig, odr_clock_factor: float, seed: int, present: bool = True
+    ) -> None:
+        self.cfg = cfg
+        self.clock_factor = odr_clock_factor
+        self.seed = seed
+        self.present = present
+        self._epoch_count = 0
+        self._phase_rng = np.random.default_rng([seed, 0x50])
+        self.regs = bytearray(64)
+        self.epoch: Epoch | None = None
+        self.held = bytearray(6)  # DATAX0..DATAZ1 while no epoch value is available
+        self._valid_from = 0  # first update index of the epoch that is not "held"
+        self.power_on_reset()
+
+    # --- register file -------------------------------------------------------------------
+    def power_on_reset(self) -> None:
+        """All registers to their reset values; standby; data registers 0."""
+        self.regs = bytearray(64)
+        for a, v in _RESET_VALUES.items():
+            self.regs[a] = v
+        self.regs[ax.REG_DEVID] = self.cfg.devid
+        self.epoch = None
+        self.held = bytearray(6)
+
+    @property
+    def measuring(self) -> bool:
+        return bool(self.regs[ax.REG_POWER_CTL] & ax.POWER_CTL_MEASURE)
+
+    @property
+    def rate_code(self) -> int:
+        return self.regs[ax.REG_BW_RATE] & 0x0F
+
+    @property
+    def low_power(self) -> bool:
+        return bool(self.regs[ax.REG_BW_RATE] & ax.BW_RATE_LOW_POWER)
+
+    @property
+    def range_g(self) -> int:
+        return (2, 4, 8, 16)[self.regs[ax.REG_DATA_FORMAT] & 0x03]
+
+    @property
+    def full_res(self) -> bool:
+        return bool(self.regs[ax.REG_DATA_FORMAT] & ax.DATA_FORMAT_FULL_RES)
+
+    @property
+    def justify(self) -> bool:
+        return bool(self.regs[ax.REG_DATA_FORMAT] & ax.DATA_FORMAT_JUSTIFY)
+
+    def read_reg(self, addr: int, t: float) -> int:
+        """Register content at time ``t`` (s). A missing sensor reads 0x00."""
+        if not self.present:
+            return 0x00
+        if 0x32 <= addr <= 0x37:
+            axis = AXES[(addr - 0x32) // 2]
+            lo, hi = self.data_bytes(axis, np.array([t]), np.array([t]))
+            return int(lo[0] if addr % 2 == 0 else hi[0])
+        return self.regs[addr]
+
+    def write_reg(self, addr: int, value: int, t: float) -> None:
+        """Register write at time ``t`` (s); BW_RATE/POWER_CTL changes start a new epoch."""
+        if not self.present or addr in _READ_ONLY:
+            return
+        was_measuring = self.measuring
+        old_rate = self.regs[ax.REG_BW_RATE]
+        if addr in (ax.REG_POWER_CTL, ax.REG_BW_RATE, ax.REG_DATA_FORMAT, *_OFS_REG.values()):
+            self._snapshot(t)
+        self.regs[addr] = value & 0xFF
+        if addr == ax.REG_POWER_CTL:
+            if self.measuring and not was_measuring:
+                self._new_epoch(t, self.cfg.wakeup_s)
+            elif not self.measuring:
+                self.epoch = None
+        elif addr == ax.REG_BW_RATE and self.measuring and self.regs[addr] != old_rate:
+            self._new_epoch(t, 0.0)  # new rate (or LOW_POWER toggled): new update grid
+        elif addr in (ax.REG_DATA_FORMAT, *_OFS_REG.values()) and self.epoch is not None:
+            # the next update uses the new format; registers keep the old bytes until then
+            self._rebase_epoch(t)
+
+    def _snapshot(self, t: float) -> None:
+        """Freeze the current data register bytes into ``held``."""
+        if self.epoch is None:
+            return
+        tt = np.array([t])
+        for i, axis in enumerate(AXES):
+            lo, hi = self.data_bytes(axis, tt, tt)
+            self.held[2 * i] = int(lo[0])
+            self.held[2 * i + 1] = int(hi[0])
+
+    def _rebase_epoch(self, t: float) -> None:
+        """Keep the update grid but treat updates up to ``t`` as held (format changed)."""
+        ep = self.epoch
+        assert ep is not None
+        n_now = int(ep.index_at(np.array([t]))[0])
+        if n_now >= 0:
+            ep.t_start = t
+            self._valid_from = n_now + 1
+        else:
+            self._valid_from = 0
+
+    def _new_epoch(self, t: float, wake_s: float) -> None:
+        self._epoch_count += 1
+        f_upd = ax.RATE_CODES[self.rate_code] * self.clock_factor
+        u = float(self._phase_rng.random())
+        ep = Epoch(self._epoch_count, t, t + wake_s + u / f_upd, f_upd)
+        lp = self.low_power and 0x7 <= self.rate_code <= 0xC
+        gain = self.cfg.low_power_noise_factor if lp else 1.0
+        for i, axis in enumerate(AXES):
+            ep.series[axis] = _AxisSeries(
+                self.cfg.noise.get(axis),
+                self.cfg.orientation_g.get(axis),
+                gain,
+                f_upd,
+                [self.seed, i, self._epoch_count],
+                self.cfg.block_updates,
+            )
+        self.epoch = ep
+        self._valid_from = 0
+
+    # --- data ----------------------------------------------------------------------------
+    def first_valid_time(self) -> float:
+        """Time (s) of update index 1 of the current epoch (the firmware discards index 0)."""
+        if self.epoch is None:
+            return float("-inf")
+        ep = self.epoch
+        return ep.t0 + (self._valid_from + 1) / ep.f_update_hz
+
+    def words(self, axis: str, n: np.ndarray) -> np.ndarray:
+        """16-bit register words (uint16 as int64) at update indices ``n`` (>= 0)."""
+        ep = self.epoch
+        assert ep is not None
+        g = ep.series[axis].values(n)
+        lsb = ax.lsb_per_g(self.range_g, self.full_res)
+        counts = g * lsb * (1.0 + self.cfg.sensitivity_error.get(axis))
+        ofs = np.int8(np.uint8(self.regs[_OFS_REG[axis]]).view(np.int8))
+        counts = counts + float(ofs) * OFS_FULL_RES_LSB * lsb / ax.FULL_RES_LSB_PER_G
+        counts = counts + self.cfg.offset_lsb.get(axis)
+        word = np.floor(counts + 0.5).astype(np.int64)
+        bits = ax.resolution_bits(self.range_g, self.full_res)
+        word = np.clip(word, -(1 << (bits - 1)), (1 << (bits - 1)) - 1)
+        if ax.lsb_forced_zero(ax.RATE_CODES[self.rate_code], self.range_g, self.full_res):
+            word &= ~np.int64(1)
+        if self.justify:
+            word = word << (16 - bits)
+        return word & 0xFFFF
+
+    def data_bytes(
+        self, axis: str, t_lo: np.ndarray, t_hi: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """DATAx0 sampled at ``t_lo`` and DATAx1 sampled at ``t_hi`` (arrays of s), as uint8."""
+        lo, hi, _, _ = self.data_bytes_indexed(axis, t_lo, t_hi)
+        return lo, hi
+
+    def data_bytes_indexed(
+        self, axis: str, t_lo: np.ndarray, t_hi: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Like :meth:`data_bytes` plus the update indices read (-1: held value)."""
+        i = AXES.index(axis)
+        if not self.present:
+            z = np.zeros(len(t_lo), dtype=np.uint8)
+            m = np.full(len(t_lo), -1, dtype=np.int64)
+            return z, z.copy(), m, m.copy()
+        ep = self.epoch
+        if ep is None:
+            lo = np.full(len(t_lo), self.held[2 * i], dtype=np.uint8)
+            hi = np.full(len(t_hi), self.held[2 * i + 1], dtype=np.uint8)
+            m = np.full(len(t_lo), -1, dtype=np.int64)
+            return lo, hi, m, m.copy()
+        n_lo = ep.index_at(t_lo)
+        n_hi = ep.index_at(t_hi)
+        n_lo = np.where(n_lo < self._valid_from, -1, n_lo)
+        n_hi = np.where(n_hi < self._valid_from, -1, n_hi)
+        lo = self._bytes_at(axis, n_lo, 0, self.held[2 * i])
+        hi = self._bytes_at(axis, n_hi, 8, self.held[2 * i + 1])
+        return lo, hi, n_lo, n_hi
+
+    def _bytes_at(self, axis: str, n: np.ndarray, shift: int, held: int) -> np.ndarray:
+        out = np.full(len(n), held, dtype=np.uint8)
+        ok = n >= 0
+        if ok.any():
+            out[ok] = ((self.words(axis, n[ok]) >> shift) & 0xFF).astype(np.uint8)
+        return out

@@ -1,0 +1,45 @@
+# The default simulated bench (what `sim://` uses without ?config=): the built-in defaults of
+# benchctl.sim (tests/test_sim_config.py checks they agree). Physics = the paper bench.
+name: sim
+description: Simulated ADXL346 + STM32F103 bench (built-in defaults of benchctl.sim)
+port:
+  url: "sim://"
+  baudrate: 115200
+  timeout_s: 1.0
+  write_timeout_s: 1.0
+profile:
+  mcu:
+    usart_clock_hz: 72.0e6      # USART1 on APB2; BRR = round(72 MHz / baud)
+    spi_clock_source_hz: 72.0e6 # SPI1 on APB2; SPI = 72 MHz / 2^k
+    byte_bits: 10.0             # 8N1 character
+    tc_idle_bits: 1.1           # idle bit times per byte waiting for TC (pacing TC): 11.1 per byte
+    b2b_idle_bits: 0.0          # back-to-back bytes (pacing B2B)
+    spi_overlaps_tx: true       # next sample's SPI read overlaps the last byte
+    spi_cs_gap_s: 1.0e-6        # CS high + software per SPI transaction
+    tick_hz: 1.0e6              # MCU time base of STAT?/END TICKS
+    default_baud: 115200
+    baud_confirm_timeout_s: 2.0
+  sensor:
+    odr_clock_factor: 0.972     # true update rate / nominal ODR (2.8 % slow)
+simulator:
+  seed: 0
+  sensor:
+    devid: 0xE6
+    orientation_g: {x: 0.0, y: 0.0, z: 1.0}     # level: y ~ 0 g crosses 0x00/0xFF
+    offset_lsb: {x: 0.0, y: -0.5, z: 0.0}       # y toggles 0x0000 / 0xFFFF
+    sensitivity_error: {x: 0.0, y: 0.0, z: 0.0}
+    wakeup_s: 0.0011
+    low_power_noise_factor: 1.5
+    block_updates: 65536
+    noise:
+      x: {white_ug_rthz: 290.0}
+      y: {white_ug_rthz: 290.0}
+      z: {white_ug_rthz: 430.0}
+  mcu:
+    command_latency_s: 5.0e-5
+  host:
+    byte_bits: 10.0
+    in_waiting_max: 4096
+    buffer_bytes: 1048576
+  firmware: {name: benchctl-sim, version: 1.0.0, build: "2026-12-13", board: sim}
+  faults: {}
