@@ -405,7 +405,7 @@ def validate_model(
     try:
         obj = model.model_validate(payload, context=context)
     except ValidationError as exc:
-        best: tuple[tuple[int, int], str] | None = None
+        best: tuple[tuple[tuple[int, int], bool], str] | None = None
         for err in exc.errors(include_url=False):
             raw_loc = tuple(err["loc"])
             if raw_loc and raw_loc[-1] == "[key]":  # a mapping key of the wrong type
@@ -420,10 +420,11 @@ def validate_model(
                 loc = _clean_loc(loaded, raw_loc)
                 pos = loaded.locate(loc, key=err["type"] == "extra_forbidden")
                 text = _message(model, dict(err), loc)
-            if best is None or pos < best[0]:
-                best = (pos, text)
+            rank = (pos, err["type"] == "missing")  # at one spot, prefer the specific error
+            if best is None or rank < best[0]:
+                best = (rank, text)
         assert best is not None
-        (line, col), text = best
+        ((line, col), _), text = best
         raise ConfigError(f"{loaded.name}:{line}:{col}: {text}") from None
     except RecursionError:
         raise ConfigError(f"{loaded.name}:1:1: input nested too deeply") from None
