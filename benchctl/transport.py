@@ -19,7 +19,7 @@ import importlib.util
 import serial
 
 from benchctl.bench import BenchConfig
-from benchctl.errors import BenchUnavailable
+from benchctl.errors import BenchUnavailable, UserError
 
 ENTRY_POINT_GROUP = "benchctl.serial_handlers"
 BUILTIN_PACKAGES = ("serial.urlhandler",)
@@ -88,7 +88,9 @@ def open_url(
         return serial.serial_for_url(
             url, baudrate=baudrate, timeout=timeout_s, write_timeout=write_timeout
         )
-    except (serial.SerialException, OSError, ValueError) as exc:
+    except UserError:
+        raise  # e.g. a handler rejecting its URL's config file: the handler's own message
+    except Exception as exc:  # any other open failure: SerialException, OSError, ValueError…
         detail = " ".join(str(exc).split()) or type(exc).__name__
         raise BenchUnavailable(f"cannot open port {url}: {detail}") from exc
 
