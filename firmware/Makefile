@@ -31,3 +31,51 @@ $(BUILD)/host/benchctl-sil: host/sil.c $(CORE_SRC) $(FAKE_SRC) $(HOST_SRC) core/
 	$(HOST_CC) $(HOST_CFLAGS) host/sil.c $(CORE_SRC) $(FAKE_SRC) $(HOST_SRC) -o $@ -lutil
 
 sil: $(BUILD)/host/benchctl-sil
+
+# ---- STM32F103 cross build ---------------------------------------------------------------
+CROSS      ?= arm-none-eabi-
+CC_ARM     := $(CROSS)gcc
+OBJCOPY    := $(CROSS)objcopy
+SIZE       := $(CROSS)size
+ARM_FLAGS  := -mcpu=cortex-m3 -mthumb -Os -g -std=c99 -Wall -Wextra -Wshadow -Werror \
+              -ffreestanding -ffunction-sections -fdata-sections $(DEFS) $(INC) -Iboard/stm32f103
+ARM_LDFLAGS := -nostartfiles -T board/stm32f103/stm32f103c8.ld -Wl,--gc-sections \
+              --specs=nano.specs -Wl,--no-warn-rwx-segments
+BOARD_SRC  := board/stm32f103/startup.c board/stm32f103/board.c board/stm32f103/main.c
+FW_DEPS    := $(CORE_SRC) $(BOARD_SRC) core/*.h board/stm32f103/*.h board/stm32f103/*.ld Makefile
+
+FW_ELF     := $(BUILD)/stm32f103/benchctl-fw.elf
+QEMU_ELF   := $(BUILD)/qemu/benchctl-fw-qemu.elf
+
+$(FW_ELF): $(FW_DEPS)
+	@mkdir -p $(@D)
+	$(CC_ARM) $(ARM_FLAGS) $(CORE_SRC) $(BOARD_SRC) $(ARM_LDFLAGS) -Wl,-Map=$(@:.elf=.map) -o $@
+
+$(QEMU_ELF): $(FW_DEPS) $(FAKE_SRC) board/stm32f103/qemu.c fake/*.h
+	@mkdir -p $(@D)
+	$(CC_ARM) $(ARM_FLAGS) -DBOARD_QEMU $(CORE_SRC) $(FAKE_SRC) $(BOARD_SRC) board/stm32f103/qemu.c \
+	  $(ARM_LDFLAGS) -Wl,-Map=$(@:.elf=.map) -o $@
+
+%.bin: %.elf
+	$(OBJCOPY) -O binary $< $@
+%.hex: %.elf
+	$(OBJCOPY) -O ihex $< $@
+
+# size report: flash = text + data, RAM = data + bss (+ the stack below 0x20002000)
+define size_report
+	@$(SIZE) $(1) | awk -v img=$(1) 'NR==2 { fl=$$1+$$2; ram=$$2+$$3; \
+	  printf "%s: flash %d B of 64 KB (%.1f %%), RAM %d B static of 20 KB (%.1f %%), stack top 0x20002000\n", \
+	  img, fl, 100*fl/65536, ram, 100*ram/20480 }'
+endef
+
+fw: $(FW_ELF) $(FW_ELF:.elf=.bin) $(FW_ELF:.elf=.hex)
+	$(SIZE) $(FW_ELF)
+	$(call size_report,$(FW_ELF))
+
+fw-qemu: $(QEMU_ELF) $(FW_ELF)
+	$(call size_report,$(QEMU_ELF))
+
+size: fw fw-qemu
+
+clean:
+	rm -rf $(BUILD)

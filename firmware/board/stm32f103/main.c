@@ -1,0 +1,60 @@
+/* STM32F103 Blue Pill firmware entry: board bring-up, then the protocol main loop.
+ * Built with -DBOARD_QEMU (main_qemu.c adds the QEMU pieces) for stm32vldiscovery. */
+#include "board.h"
+#include "fw_tables.h"
+
+#ifdef BOARD_QEMU
+#include "qemu.h"
+#define BOARD_NAME "stm32vldiscovery-qemu"
+#else
+#define BOARD_NAME "stm32f103-bluepill"
+#endif
+
+static fw_port_t port;
+
+int main(void)
+{
+    uint32_t sysclk = board_clock_init();
+    board_gpio_init();
+    board_dwt_init();
+#ifdef BOARD_QEMU
+    /* QEMU's stm32vldiscovery runs at a fixed 24 MHz whatever RCC says; the USART and SPI
+     * ignore their dividers, so the protocol numbers use the bench's nominal 72 MHz. */
+    (void)sysclk;
+    board_systick_init(QEMU_SYSCLK_HZ);
+    uint32_t periph_hz = 72000000u;
+    adxl_bus_t bus = qemu_sensor_bus();
+#else
+    board_systick_init(sysclk);
+    uint32_t periph_hz = sysclk;
+    adxl_bus_t bus = {board_spi_xfer, 0};
+#endif
+    board_usart_init(fw_usart_brr(FW_BAUD_DEFAULT * FW_MICRO, periph_hz));
+    board_spi_init(fw_spi_divider(2250000ULL * FW_MICRO, periph_hz));
+
+    port.ctx = 0;
+    port.put = board_usart_put;
+    port.tx_wait = board_usart_wait;
+    port.set_brr = board_usart_set_brr;
+    port.set_spi_div = board_spi_set_div;
+    port.ticks = board_ticks;
+    port.tick_hz = 1000000u;
+    port.usart_clk_hz = periph_hz;
+    port.spi_clk_hz = periph_hz;
+    port.board = BOARD_NAME;
+#ifdef BOARD_QEMU
+    qemu_port_init(&port);
+#endif
+    fw_init(&board_fw, &port, bus);
+
+    for (;;) {
+        int b;
+        int got = 0;
+        while ((b = ring_get(&board_rx)) >= 0) {
+            fw_rx_byte(&board_fw, (uint8_t)b);
+            got = 1;
+        }
+        fw_step(&board_fw);
+        if (!got && !fw_streaming(&board_fw)) __asm volatile("wfi"); /* SysTick or RX wakes */
+    }
+}
