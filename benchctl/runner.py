@@ -44,6 +44,7 @@ from benchctl.errors import (
     EXIT_OK,
     EXIT_RUNS_FAILED,
     BenchLocked,
+    BenchUnavailable,
     ConfigError,
     UserError,
 )
@@ -674,7 +675,14 @@ def run_campaign(
         stack.enter_context(lock_all(urls, on_stale=note))
         handles: list[tuple[BenchConfig, Any]] = []
         for b in benches:
-            h = backend.connect(b)
+            try:
+                h = backend.connect(b)
+            except UserError:
+                raise
+            except Exception as exc:  # a handler bug must still be one line + exit 3
+                detail = " ".join(str(exc).split()) or "no detail"
+                raise BenchUnavailable(f"cannot open bench '{b.name}' ({b.resolved_url()}): "
+                                       f"{type(exc).__name__}: {detail}") from exc
             handles.append((b, h))
             stack.callback(backend.disconnect, h)  # workers disconnect too; harmless twice
         if not opts.resume:
@@ -719,7 +727,7 @@ def run_campaign(
         else:
             status, code = "failed", EXIT_RUNS_FAILED
         summary = CampaignSummary(
-            campaign=campaign_name, run_dir=str(run_dir), status=status, exit_code=code,
+            campaign=campaign_name, run_dir=str(run_dir.resolve()), status=status, exit_code=code,
             started=started, ended=utc_now_iso(), resumed=opts.resume, force=opts.force,
             benches=[b.name for b in benches], runs=runs, notes=notes,
         )

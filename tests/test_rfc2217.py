@@ -151,17 +151,21 @@ def test_reconnect_reaches_the_server_again(loop_server: Rfc2217Server) -> None:
 
 @pytest.mark.slow
 def test_campaign_through_rfc2217_with_baud_switches(tmp_path: Path) -> None:
-    srv = Rfc2217Server("sim://rfc?seed=5")
+    # realtime=1: the server polls the port continuously, which would run a non-realtime
+    # simulator's clock far ahead of the wall clock (and expire the 2 s baud confirmation)
+    srv = Rfc2217Server("sim://rfc?seed=5&realtime=1")
     try:
         bench = write_bench(tmp_path, "remote", srv.address, timeout_s=1.0)
-        camp = write_campaign(tmp_path, "remote", frames=500, odr="[100]",
+        camp = write_campaign(tmp_path, "rc", frames=500, odr="[100]",
                               baud="[115200, 230400, 57600]")
         r = run_cli(tmp_path, camp, "--bench", bench, "--out", "out", "--json", timeout=120)
         assert r.returncode == 0, r.stderr
         s = json.loads(r.stdout)
         assert s["counts"]["complete"] == 3
         # the protocol's BAUD switches reached the simulated UART through RFC 2217
-        assert 230400 in srv.baud_changes and 57600 in srv.baud_changes
+        # (the client may set the requested or the achieved rate: 230400 -> 230032)
+        assert any(abs(b - 230400) / 230400 < 0.02 for b in srv.baud_changes)
+        assert 57600 in srv.baud_changes and srv.baud_changes[-1] == 115200
         d = Path(s["run_dir"])
         for p in sorted((d / "runs").iterdir()):
             data = read_run(p)
