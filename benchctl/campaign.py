@@ -23,6 +23,7 @@ import hashlib
 import itertools
 import json
 import math
+import os
 import random
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -507,7 +508,7 @@ def resolve_bench(loaded: LoadedCampaign, override: Path | str | None = None) ->
         return DEFAULT_BENCH
     if isinstance(ref, BenchConfig):
         return ref.model_copy(update={"source": str(loaded.path)})
-    target = loaded.path.parent / ref
+    target = Path(os.path.normpath(loaded.path.parent / ref))
     if not target.is_file():
         problem = "is a directory" if target.is_dir() else "file not found"
         raise ConfigError(
