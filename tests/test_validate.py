@@ -400,3 +400,14 @@ def test_1000_malformed_campaigns(tmp_path: Path, capsys: pytest.CaptureFixture[
         assert 1 <= int(m["line"]) <= raw.count(b"\n") + 1, (i, line)
         kinds.add(line.split(": ", 2)[1].split(":")[0][:20])
     assert len(kinds) > 30, kinds  # a wide variety of errors was exercised
+
+
+def test_bench_configs_validate(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    configs = sorted((REPO / "configs").glob("*.yaml"))
+    code, out, err = run_cli(["validate", *map(str, configs)], capsys)
+    assert code == 0, err
+    assert all(re.fullmatch(r"ok: .+\.yaml \(bench config '.+'\)", ln) for ln in lines_of(out))
+    assert len(lines_of(out)) == len(configs)
+    bad = write(tmp_path, "name: x\nport: {url: 5}\n", "bench.yaml")
+    code, _, err = run_cli(["validate", str(bad)], capsys)
+    assert code == 2 and err == f"{bad}:2:13: port.url: 5: input should be a valid string\n"

@@ -1,9 +1,10 @@
 """``benchctl validate FILE...`` and ``benchctl schema``.
 
-``validate`` checks campaign files (and the bench configs they reference) and prints one
-line per file: ``ok: FILE (N runs)`` on stdout, or the error ``file:line:col: field: problem``
-on stderr. Exit 0 when all files are valid, else 2. ``schema`` prints the JSON Schema of
-campaign files (for editor completion).
+``validate`` checks campaign files and the bench configs they reference (a file with
+``port``/``profile`` but no ``sweep`` is checked as a bench config). One line per file:
+``ok: FILE (N runs)`` on stdout, or the error ``file:line:col: field: problem`` on stderr.
+Exit 0 when all files are valid, else 2. ``schema`` prints the JSON Schema of campaign files
+(for editor completion).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from typing import Annotated
 import typer
 
 from benchctl.campaign import Campaign, prepare
+from benchctl.config_io import bench_from_loaded, load_yaml
 from benchctl.errors import EXIT_INVALID_INPUT, UserError
 
 
@@ -24,7 +26,7 @@ def validate_files(files: list[Path], bench: Path | None = None) -> int:
     failed = False
     for path in files:
         try:
-            prepared = prepare(path, bench)
+            line = validate_one(path, bench)
         except UserError as exc:
             failed = True
             print(str(exc), file=sys.stderr)
@@ -32,9 +34,27 @@ def validate_files(files: list[Path], bench: Path | None = None) -> int:
             failed = True
             print(f"{path}:1:1: input nested too deeply", file=sys.stderr)
         else:
-            n = len(prepared.runs)
-            print(f"ok: {path} ({n} run{'s' * (n != 1)})")
+            print(line)
     return EXIT_INVALID_INPUT if failed else 0
+
+
+def is_bench_config(data: object) -> bool:
+    """A mapping without ``sweep`` but with bench keys is a bench config (configs/*.yaml)."""
+    return (
+        isinstance(data, dict)
+        and "sweep" not in data
+        and any(k in data for k in ("port", "profile", "simulator"))
+    )
+
+
+def validate_one(path: Path, bench: Path | None = None) -> str:
+    """Validate one campaign (or bench config) file; the ``ok: …`` line, or UserError."""
+    loaded = load_yaml(path, what="a campaign mapping")
+    if is_bench_config(loaded.data):
+        config = bench_from_loaded(loaded)
+        return f"ok: {path} (bench config {config.name!r})"
+    n = len(prepare(path, bench).runs)
+    return f"ok: {path} ({n} run{'s' * (n != 1)})"
 
 
 def campaign_schema() -> dict[str, object]:
