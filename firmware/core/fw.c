@@ -535,7 +535,7 @@ static void stream_finish(fw_t *fw)
         out_s(fw, "ERR 104 busy: ");
         out_u64(fw, fw->ignored);
         out_s(fw, " command(s) ignored during stream\r\n");
-        fw->cmderr += fw->ignored;
+        fw->cmderr++; /* one ERR line (as the simulator counts it) */
     }
 }
 

@@ -497,7 +497,7 @@ static void test_stop_busy_missing(void)
     CHECK_EQ(parse_field(end, "FRAMES="), frames);
     CHECK(strstr(end, "STATUS=STOPPED\r\nERR 104 busy: 3 command(s) ignored during stream\r\n"));
     CHECK_STR(tb_cmd(tb, "ODR?"), "OK 100\r\n");
-    CHECK(strstr(tb_cmd(tb, "STAT?"), " CMDERR=3 "));
+    CHECK(strstr(tb_cmd(tb, "STAT?"), " CMDERR=1 ")); /* one ERR 104 line */
     /* STOP before the first frame (still settling) */
     tb->n = 0;
     tb_send(tb, "ODR 0.10\nSTREAM 5\nSTOP\n", 23);

@@ -14,8 +14,15 @@ static fw_port_t port;
 
 int main(void)
 {
-    uint32_t sysclk = board_clock_init();
+#ifdef BOARD_QEMU
+    /* QEMU drops received bytes while the USART is disabled: enable it first thing */
     board_gpio_init();
+    board_usart_init(625u);
+#endif
+    uint32_t sysclk = board_clock_init();
+#ifndef BOARD_QEMU
+    board_gpio_init();
+#endif
     board_dwt_init();
 #ifdef BOARD_QEMU
     /* QEMU's stm32vldiscovery runs at a fixed 24 MHz whatever RCC says; the USART and SPI
@@ -29,7 +36,9 @@ int main(void)
     uint32_t periph_hz = sysclk;
     adxl_bus_t bus = {board_spi_xfer, 0};
 #endif
+#ifndef BOARD_QEMU
     board_usart_init(fw_usart_brr(FW_BAUD_DEFAULT * FW_MICRO, periph_hz));
+#endif
     board_spi_init(fw_spi_divider(2250000ULL * FW_MICRO, periph_hz));
 
     port.ctx = 0;
