@@ -232,11 +232,28 @@ class Device:
         if payload != "PONG":
             raise DeviceError(f"PING answered {payload!r}, expected 'PONG'")
 
+    def _flush_device_line(self) -> None:
+        """Send a bare LF: ends any partial (possibly garbage-poisoned) line in the device's
+        input so that the next command starts clean. An empty line gets no reply; a poisoned
+        one gets an ERR that is discarded with the rest of the input."""
+        self._write(b"\n")
+        self._drain(BAUD_SETTLE_S)
+
+    def _drain(self, duration_s: float) -> None:
+        """Read and drop whatever arrives during ``duration_s`` (at least one bounded read)."""
+        deadline = time.monotonic() + duration_s
+        self._discard_input()
+        while True:
+            self._read_some()
+            if time.monotonic() >= deadline:
+                break
+        self._discard_input()
+
     def sync(self, *, attempts: int = 2) -> None:
         """Discard stale input and PING until it answers (a cheap resynchronisation)."""
         last: DeviceError | None = None
         for _ in range(attempts):
-            self._discard_input()
+            self._flush_device_line()
             try:
                 self.ping()
                 return
@@ -377,7 +394,7 @@ class Device:
         wait = mcu.baud_confirm_timeout_s - (time.monotonic() - t_switch) + 0.1
         if wait > 0:
             time.sleep(wait)
-        self._discard_input()
+        self._flush_device_line()
         try:
             self.ping()
         except DeviceError as exc:
