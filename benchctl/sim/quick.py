@@ -96,10 +96,26 @@ def _setup(
 
 
 def iter_quick_stream(
-    bench: BenchConfig | None, *, n_frames: int, chunk_frames: int = CHUNK_FRAMES, **kw: object
+    bench: BenchConfig | None,
+    *,
+    odr_hz: float,
+    usart_baud: float,
+    spi_hz: float,
+    axis: str,
+    range_g: int = 2,
+    full_res: bool = True,
+    read_mode: str = "pair",
+    pacing: str = "tc",
+    n_frames: int,
+    seed: int = 0,
+    chunk_frames: int = CHUNK_FRAMES,
 ) -> Iterator[bytes]:
-    """:func:`quick_stream` in chunks of ``chunk_frames`` frames (bounded memory)."""
-    _, seg = _setup(bench, **kw)  # type: ignore[arg-type]
+    """:func:`quick_stream` in chunks of ``chunk_frames`` frames (bounded memory, e.g. 12 h
+    at 3200 Hz); the concatenated chunks equal ``quick_stream`` with the same arguments."""
+    _, seg = _setup(
+        bench, odr_hz=odr_hz, usart_baud=usart_baud, spi_hz=spi_hz, axis=axis, range_g=range_g,
+        full_res=full_res, read_mode=read_mode, pacing=pacing, seed=seed,
+    )
     for k0 in range(0, n_frames, chunk_frames):
         k1 = min(n_frames, k0 + chunk_frames)
         yield seg.engine.frames(k0, k1).data.tobytes()
