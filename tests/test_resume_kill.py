@@ -8,7 +8,10 @@ run of the plan is complete and no file finished before a kill was ever touched 
 from __future__ import annotations
 
 import hashlib
+import json
 import random
+import subprocess
+import threading
 import time
 from pathlib import Path
 
@@ -35,6 +38,28 @@ def _check_dir(run_dir: Path, known: dict[str, str]) -> None:
         assert known.setdefault(p.name, digest) == digest, f"{p.name} changed after a kill"
 
 
+def _kill_at(proc: subprocess.Popen[str], rng: random.Random, after_start: bool) -> None:
+    """SIGKILL *proc* at a random moment: from its start, or after its campaign began."""
+    began = threading.Event()
+
+    def watch() -> None:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            if "campaign:" in line:
+                began.set()
+
+    t = threading.Thread(target=watch, daemon=True)
+    t.start()
+    if after_start:
+        began.wait(30)
+        time.sleep(rng.uniform(0.0, 1.2))
+    else:
+        time.sleep(rng.uniform(0.1, 2.5))
+    proc.kill()
+    proc.wait()
+    t.join(5)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [11, 12])
 def test_kill9_at_random_moments_then_resume(tmp_path: Path, seed: int) -> None:
@@ -46,17 +71,16 @@ def test_kill9_at_random_moments_then_resume(tmp_path: Path, seed: int) -> None:
     base = [camp, "--bench", bench, "--out", "out", "--retries", "0"]
     known: dict[str, str] = {}
     kills_with_files = 0
-    for _ in range(KILLS_PER_TEST):
+    for i in range(KILLS_PER_TEST):
         resume = ["--resume"] if latest.exists() else []
         proc = start_cli(tmp_path, *base, *resume)
-        time.sleep(rng.uniform(0.2, 2.2))
-        proc.kill()
-        proc.communicate()
+        _kill_at(proc, rng, after_start=i % 2 == 1)
         if latest.exists():
             before = len(known)
             _check_dir(latest.resolve(), known)
             kills_with_files += int(before > 0)
-    r = run_cli(tmp_path, *base, "--resume", "--json")
+    resume = ["--resume"] if latest.exists() else []
+    r = run_cli(tmp_path, *base, *resume, "--json")
     assert r.returncode == 0, r.stderr
     d = latest.resolve()
     _check_dir(d, known)
@@ -66,3 +90,4 @@ def test_kill9_at_random_moments_then_resume(tmp_path: Path, seed: int) -> None:
     assert kills_with_files > 0  # some kills happened after runs had been completed
     for p in (d / "runs").iterdir():
         assert ".partial" not in p.name  # resume cleaned up the interrupted writes
+    assert json.loads(r.stdout)["counts"]["complete"] == 6

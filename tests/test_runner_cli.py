@@ -24,7 +24,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 def write_bench(folder: Path, name: str, url: str, *, timeout_s: float = 0.5) -> Path:
     """A bench config YAML on a port URL (timeouts in s)."""
-    p = folder / f"{name}.yaml"
+    p = folder / f"{name}.bench.yaml"
     p.write_text(f'name: {name}\nport:\n  url: "{url}"\n  timeout_s: {timeout_s}\n')
     return p
 
