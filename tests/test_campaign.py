@@ -300,3 +300,19 @@ def test_range_count_property(start: int, count: int, step: int, frac: float) ->
     vals = Range(start=start, stop=stop, step=step).values()
     assert len(vals) == count
     assert vals[0] == start and vals[-1] == start + (count - 1) * step
+
+
+def test_run_id_independent_of_value_form() -> None:
+    listed = make(sweep={"odr_hz": 25, "usart_baud": 57600, "spi_hz": 2250000})
+    ranged = make(sweep={"odr_hz": {"start": 25, "stop": 25, "step": 1},
+                         "usart_baud": {"start": 57600, "stop": 57600, "num": 1},
+                         "spi_hz": [2.25e6], "axis": ["y"]})
+    assert [r.run_id for r in expand(listed)] == [r.run_id for r in expand(ranged)]
+
+
+def test_yaml_12_numbers(tmp_path: Path) -> None:
+    p = tmp_path / "n.yaml"
+    p.write_text("name: n\nsweep: {odr_hz: 3.2e3, usart_baud: 115200, spi_hz: 2.25e6, "
+                 "axis: y}\ncapture: {duration_s: 1e1}\n")
+    (run,) = expand(load_campaign(p).campaign)
+    assert (run.odr_hz, run.spi_hz, run.capture.duration_s) == (3200.0, 2.25e6, 10.0)
