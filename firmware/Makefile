@@ -79,3 +79,17 @@ size: fw fw-qemu
 
 clean:
 	rm -rf $(BUILD)
+
+# ---- fuzzing (clang libFuzzer + ASan/UBSan), bounded by FUZZ_SECONDS ---------------------
+FUZZ_CC    ?= clang
+$(BUILD)/fuzz/fuzz_parser: tests/fuzz_parser.c $(CORE_SRC) $(FAKE_SRC) $(HOST_SRC) core/*.h fake/*.h host/*.h
+	@mkdir -p $(@D)
+	$(FUZZ_CC) -std=c99 -O1 -g $(DEFS) $(INC) -fsanitize=fuzzer,address,undefined \
+	  -fno-sanitize-recover=all tests/fuzz_parser.c $(CORE_SRC) $(FAKE_SRC) $(HOST_SRC) -o $@
+
+fuzz: $(BUILD)/fuzz/fuzz_parser
+	@mkdir -p $(BUILD)/fuzz/corpus $(BUILD)/fuzz/seed
+	@for v in ../tests/vectors/*.txt; do \
+	  sed -n 's/^> //p; s/^>$$//p' $$v > $(BUILD)/fuzz/seed/$$(basename $$v .txt); done
+	$(BUILD)/fuzz/fuzz_parser -max_total_time=$(FUZZ_SECONDS) -max_len=512 -timeout=10 \
+	  -print_final_stats=1 $(BUILD)/fuzz/corpus $(BUILD)/fuzz/seed
