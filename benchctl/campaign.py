@@ -25,6 +25,7 @@ import json
 import math
 import os
 import random
+import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -277,11 +278,23 @@ BenchRef = Annotated[
 ]
 
 
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
+
+
+def _check_name(name: str) -> str:
+    if not NAME_PATTERN.match(name):
+        raise ValueError(
+            f"{name[:70]!r} is not a valid campaign name (allowed: letters, digits, '.', '_', "
+            "'-'; 1-64 characters, starting with a letter or digit)"
+        )
+    return name
+
+
 class Campaign(_Strict):
     """A campaign file: what to measure, on which bench, how much, and how to judge it."""
 
-    name: str = Field(
-        pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$",
+    name: Annotated[str, AfterValidator(_check_name)] = Field(
+        json_schema_extra={"pattern": NAME_PATTERN.pattern},
         description="campaign name (letters, digits, . _ -; used in output paths and run ids)",
     )
     description: str = Field("", description="free text")

@@ -203,3 +203,27 @@ def test_plan_invalid_campaign(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert code == 2 and out == ""
     assert err.startswith(f"benchctl: {bad}:2:17: sweep.odr_hz[0]: 3000 is not an ADXL346")
     assert "Traceback" not in err
+
+
+def test_wide_table_piped_keeps_every_cell(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    wide = tmp_path / "wide.yaml"
+    wide.write_text(
+        "name: wide\nsweep:\n  odr_hz: [25, 3200]\n  usart_baud: [115200, 3500000]\n"
+        "  spi_hz: [2250000, 9000000]\n  axis: [x, y]\n  range_g: [2, 16]\n"
+        "  full_res: [true, false]\n  read_mode: [pair, burst]\n  pacing: [tc, b2b]\n"
+        "repeats: 2\ncapture: {frames: 100}\n"
+    )
+    code, out, _ = run_cli(["plan", str(wide)], capsys)
+    assert code == 0
+    assert "…" not in out
+    for header in ("SPI req MHz", "range g", "full res", "pacing", "payload bit/s", "beat Hz"):
+        assert header in out
+    prepared = prepare(wide)
+    table_rows = [ln for ln in out.splitlines() if ln.startswith("│")]
+    assert len(table_rows) == len(prepared.runs) == 512
+    for spec, line in zip(prepared.runs, table_rows, strict=True):
+        assert spec.run_id in line
+    warnings = [ln for ln in out.splitlines() if ln.startswith("warning: run ")]
+    assert len(warnings) == sum(len(r.warnings) for r in plan_rows(prepared.runs, prepared.bench))

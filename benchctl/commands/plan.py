@@ -8,6 +8,7 @@ prints the same as a machine-readable document (:func:`benchctl.plan.plan_docume
 
 from __future__ import annotations
 
+import io
 import json
 import sys
 from pathlib import Path
@@ -15,13 +16,14 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
+from rich.measure import Measurement
 from rich.table import Table
 
 from benchctl.campaign import AXES, prepare
 from benchctl.plan import PlanRow, plan_document, plan_rows, plan_summary
 
-#: Console width used when stdout is not a terminal, so wide tables are not squeezed.
-PIPE_WIDTH = 240
+#: Width available to measure the table's natural width (columns never need more).
+PIPE_WIDTH = 10_000
 
 
 def _duration(seconds: float) -> str:
@@ -94,14 +96,27 @@ def render_plan(rows: list[PlanRow], title: str, console: Console) -> None:
     for r in rows:
         for w in r.warnings:
             console.print(f"warning: run {r.index} ({r.run_id}): {w}", markup=False,
-                          highlight=False)
+                          highlight=False, soft_wrap=True)
     s = plan_summary(rows)
     console.print(
         f"{s.runs} runs, {s.runs_with_warnings} with warnings; estimated duration "
         f"{_duration(s.estimated_s)} (capture {_duration(s.capture_s)}, settle "
         f"{_duration(s.settle_s)}, overhead {_duration(s.overhead_s)})",
-        markup=False, highlight=False,
+        markup=False, highlight=False, soft_wrap=True,
     )
+
+
+def plan_console(rows: list[PlanRow]) -> Console:
+    """A console wide enough for the whole table: never squeezed or ellipsised.
+
+    On a terminal: the terminal width, or the table's natural width when that is wider (the
+    terminal then wraps lines rather than rich cutting cells). Piped: the natural width.
+    """
+    probe = Console(width=PIPE_WIDTH, file=io.StringIO())
+    natural = Measurement.get(probe, probe.options, build_table(rows, "")).maximum
+    if sys.stdout.isatty():
+        return Console(width=max(natural, Console().width))
+    return Console(width=max(natural, 100))
 
 
 def register(app: typer.Typer) -> None:
@@ -125,5 +140,4 @@ def register(app: typer.Typer) -> None:
             doc = plan_document(name, str(file), prepared.bench, rows)
             sys.stdout.write(json.dumps(doc, indent=2, allow_nan=False) + "\n")
             return
-        console = Console(width=None if sys.stdout.isatty() else PIPE_WIDTH)
-        render_plan(rows, f"plan: {name} on bench {prepared.bench.name}", console)
+        render_plan(rows, f"plan: {name} on bench {prepared.bench.name}", plan_console(rows))
