@@ -113,10 +113,20 @@ def qemu_serial(elf: Path, attempts: int = 3) -> Iterator[serial.SerialBase]:
     for _ in range(attempts):
         port = _free_port()
         cmd = [
-            "qemu-system-arm", "-M", "stm32vldiscovery", "-nographic", "-monitor", "none",
-            "-serial", f"tcp:127.0.0.1:{port},server=on,wait=on",
-            "-semihosting-config", "enable=on,target=native",
-            "-icount", "shift=3", "-kernel", str(elf),
+            "qemu-system-arm",
+            "-M",
+            "stm32vldiscovery",
+            "-nographic",
+            "-monitor",
+            "none",
+            "-serial",
+            f"tcp:127.0.0.1:{port},server=on,wait=on",
+            "-semihosting-config",
+            "enable=on,target=native",
+            "-icount",
+            "shift=3",
+            "-kernel",
+            str(elf),
         ]
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         start = time.monotonic()
@@ -154,5 +164,3 @@ def cmd(ser: serial.SerialBase, line: str) -> str:
     reply = ser.readline()
     assert reply.endswith(b"\r\n"), f"{line!r}: no reply line, got {reply!r}"
     return reply.decode("latin-1").rstrip("\r\n")
-
-
