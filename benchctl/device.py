@@ -237,16 +237,15 @@ class Device:
         input so that the next command starts clean. An empty line gets no reply; a poisoned
         one gets an ERR that is discarded with the rest of the input."""
         self._write(b"\n")
-        self._drain(BAUD_SETTLE_S)
+        self._drain()
 
-    def _drain(self, duration_s: float) -> None:
-        """Read and drop whatever arrives during ``duration_s`` (at least one bounded read)."""
-        deadline = time.monotonic() + duration_s
-        self._discard_input()
-        while True:
-            self._read_some()
-            if time.monotonic() >= deadline:
-                break
+    def _drain(self, max_s: float = 1.0) -> None:
+        """Read and drop input until one bounded read (<= POLL_S) returns nothing, or
+        ``max_s`` passes (a device that keeps talking)."""
+        deadline = time.monotonic() + max_s
+        self._rx.clear()
+        while self._read_some() and time.monotonic() < deadline:
+            pass
         self._discard_input()
 
     def sync(self, *, attempts: int = 2) -> None:

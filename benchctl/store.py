@@ -44,7 +44,7 @@ PARTIAL_SUFFIX = ".partial"
 CHUNK = 1 << 18
 WRITE_SLICE = 1 << 22
 COMPRESSION = "gzip"
-COMPRESSION_LEVEL = 4
+COMPRESSION_LEVEL = 1  # deflate level: 1 is ~2x faster than 4 for ~3 % more bytes
 
 
 @dataclass
