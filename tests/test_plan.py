@@ -213,6 +213,7 @@ def test_wide_table_piped_keeps_every_cell(
         "name: wide\nsweep:\n  odr_hz: [25, 3200]\n  usart_baud: [115200, 3500000]\n"
         "  spi_hz: [2250000, 9000000]\n  axis: [x, y]\n  range_g: [2, 16]\n"
         "  full_res: [true, false]\n  read_mode: [pair, burst]\n  pacing: [tc, b2b]\n"
+        "zip: [[odr_hz, usart_baud], [spi_hz, axis], [range_g, full_res], [read_mode, pacing]]\n"
         "repeats: 2\ncapture: {frames: 100}\n"
     )
     code, out, _ = run_cli(["plan", str(wide)], capsys)
@@ -222,7 +223,7 @@ def test_wide_table_piped_keeps_every_cell(
         assert header in out
     prepared = prepare(wide)
     table_rows = [ln for ln in out.splitlines() if ln.startswith("│")]
-    assert len(table_rows) == len(prepared.runs) == 512
+    assert len(table_rows) == len(prepared.runs) == 32
     for spec, line in zip(prepared.runs, table_rows, strict=True):
         assert spec.run_id in line
     warnings = [ln for ln in out.splitlines() if ln.startswith("warning: run ")]
