@@ -44,7 +44,14 @@ from pydantic import (
 
 from benchctl import adxl346, timing
 from benchctl.bench import DEFAULT_BENCH, BenchConfig
-from benchctl.config_io import Issue, LoadedYaml, load_bench, load_yaml, validate_model
+from benchctl.config_io import (
+    Issue,
+    LoadedYaml,
+    field_path,
+    load_bench,
+    load_yaml,
+    validate_model,
+)
 from benchctl.errors import ConfigError
 from benchctl.spec import CaptureSpec, RunSpec
 
@@ -555,8 +562,6 @@ def bench_issues(campaign: Campaign, bench: BenchConfig) -> list[Issue]:
 def check_bench(loaded: LoadedCampaign, bench: BenchConfig) -> None:
     """Raise a located ConfigError when the bench cannot produce a sweep value."""
     for issue in bench_issues(loaded.campaign, bench):
-        from benchctl.config_io import field_path
-
         raise ConfigError(
             f"{loaded.yaml.where(issue.loc)}: {field_path(issue.loc)}: {issue.message}"
         )
