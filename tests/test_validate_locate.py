@@ -66,7 +66,7 @@ def test_load_bench_sets_source(tmp_path: Path) -> None:
 def test_load_bench_errors(tmp_path: Path) -> None:
     p = tmp_path / "b.yaml"
     p.write_text("name: b\nprofile:\n  sensor: {odr_clock_factor: 3}\n")
-    with pytest.raises(ConfigError, match=r"b\.yaml:3:31: profile\.sensor\.odr_clock_factor: 3: "
+    with pytest.raises(ConfigError, match=r"b\.yaml:3:30: profile\.sensor\.odr_clock_factor: 3: "
                                           r"input should be less than 1\.5"):
         load_bench(p)
     p.write_text("- not a mapping\n")
