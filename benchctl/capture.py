@@ -20,8 +20,10 @@ import serial
 from benchctl import timing
 from benchctl.bench import BenchConfig
 from benchctl.device import (
+    ConfigMismatch,
     Device,
     DeviceError,
+    DeviceReplyError,
     DeviceTimeout,
     ReadBack,
     StreamProgress,
@@ -62,6 +64,9 @@ class RunRecord:
     status: str = "failed"
     error: str | None = None
     error_type: str | None = None  # exception class name, e.g. "DeviceTimeout"
+    #: False when retrying the same spec cannot help (the device refused a setting with
+    #: ERR 101/102, or the read-back contradicts the spec); True for link/timeouts/faults.
+    retryable: bool = True
     raw: bytes = b""
     samples: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int16))
     decoder: DecoderStats = field(default_factory=DecoderStats)
@@ -230,6 +235,8 @@ def _finish(record: RunRecord, status: str, exc: BaseException | None) -> RunRec
     if exc is not None:
         record.error = " ".join(str(exc).split()) or type(exc).__name__
         record.error_type = type(exc).__name__
+        refused = isinstance(exc, DeviceReplyError) and exc.reply.code in (101, 102)
+        record.retryable = not (refused or isinstance(exc, ConfigMismatch | ValueError))
     record.end_utc = datetime.now(UTC)
     return record
 

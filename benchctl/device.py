@@ -35,6 +35,7 @@ from benchctl.protocol import (
     parse_kv,
     parse_reply,
 )
+from benchctl.spec import RunSpec
 
 #: Longest wait of one pyserial read (s): bounds how late a deadline or should_stop is seen.
 POLL_S = 0.05
@@ -299,12 +300,9 @@ class Device:
 
     # ------------------------------------------------------------------ configure
 
-    def configure(self, spec: object, profile: Profile) -> ReadBack:
+    def configure(self, spec: RunSpec, profile: Profile) -> ReadBack:
         """Apply a RunSpec (ODR, RANGE, FULLRES, AXIS, SPI, READMODE, PACING, then BAUD) and
         verify it by reading back REG? 0x2C/0x31/0x2D and CONF?. Raises ConfigMismatch."""
-        from benchctl.spec import RunSpec
-
-        assert isinstance(spec, RunSpec)
         self.profile = profile
         self._require_sensor()
         mcu = profile.mcu

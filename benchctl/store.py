@@ -154,6 +154,7 @@ def _write_contents(f: h5py.File, record: RunRecord, context: RunContext) -> Non
             "status": record.status,
             "error": record.error,
             "error_type": record.error_type,
+            "retryable": record.retryable,
             "run_id": spec.run_id,
             "campaign": spec.campaign,
             "index": spec.index,
@@ -333,6 +334,14 @@ class RunData:
     @property
     def status(self) -> str:
         return str(self.attrs["status"])
+
+    @property
+    def run_id(self) -> str:
+        return self.spec.run_id
+
+    @property
+    def index(self) -> int:
+        return self.spec.index
 
     @property
     def error(self) -> str | None:

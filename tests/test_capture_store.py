@@ -315,3 +315,13 @@ def test_error_messages_are_one_line(tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as info:
         read_run(bad)
     assert "\n" not in str(info.value)
+
+
+def test_retryable_flag() -> None:
+    _, rec, _ = run(Faults(readback_wrong=True))
+    assert rec.status == "failed" and rec.error_type == "ConfigMismatch"
+    assert rec.retryable is False
+    _, rec, _ = run(Faults(no_end=True), capture=CaptureSpec(frames=300, timeout_s=1.0))
+    assert rec.status == "failed" and rec.retryable is True
+    _, rec, _ = run()
+    assert rec.status == "complete" and rec.retryable is True
