@@ -2,7 +2,8 @@
 # Targets: host-test fw fw-qemu sil fuzz qemu-test size clean (installs nothing).
 BUILD      ?= build
 VERSION    ?= 1.0.0
-FW_BUILD   ?= $(shell git describe --always --dirty 2>/dev/null | tr -d ',' || date -u +%F)
+# build id in *IDN?: git describe, else the UTC date (no commas or blanks)
+FW_BUILD   ?= $(shell (git describe --always --dirty 2>/dev/null || date -u +%F) | tr -d ', ')
 FUZZ_SECONDS ?= 30
 
 CORE_SRC   := core/fw.c core/fw_tables.c core/fw_num.c core/fw_line.c core/ring.c \
@@ -15,7 +16,7 @@ INC        := -Icore -Ifake -Ihost
 HOST_CC    ?= gcc
 HOST_CFLAGS := -std=c99 -O2 -g -Wall -Wextra -Wshadow -Werror $(DEFS) $(INC)
 
-.PHONY: all host-test sil fuzz fw fw-qemu qemu-test size clean
+.PHONY: all host-test sil fuzz fw fw-qemu qemu-test sil-test size flash flash-openocd clean
 all: host-test fw fw-qemu sil
 
 $(BUILD)/host/test_core: tests/test_core.c tests/harness.h $(CORE_SRC) $(FAKE_SRC) $(HOST_SRC) core/*.h fake/*.h host/*.h
@@ -76,6 +77,21 @@ fw-qemu: $(QEMU_ELF) $(FW_ELF)
 	$(call size_report,$(QEMU_ELF))
 
 size: fw fw-qemu
+
+# ---- flashing a Blue Pill (ST-Link V2 on SWDIO/SWCLK/GND/3.3V) ----------------------------
+flash: fw
+	st-flash --reset write $(FW_ELF:.elf=.bin) 0x08000000
+
+flash-openocd: fw
+	openocd -f board/stm32f103c8_blue_pill.cfg \
+	  -c "program $(FW_ELF) verify reset exit"
+
+# ---- python-driven sessions (pytest; they skip when a tool is missing) --------------------
+qemu-test: fw-qemu
+	cd .. && python3 -m pytest -q tests/test_firmware_qemu.py tests/test_firmware_vectors.py -k "qemu"
+
+sil-test: sil
+	cd .. && python3 -m pytest -q tests/test_firmware_sil.py tests/test_firmware_vectors.py -k "sil"
 
 clean:
 	rm -rf $(BUILD)
