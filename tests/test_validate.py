@@ -14,6 +14,8 @@ from typing import Any
 
 import pytest
 import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from benchctl.cli import main
 from benchctl.commands.validate import campaign_schema, validate_files
@@ -411,3 +413,31 @@ def test_bench_configs_validate(tmp_path: Path, capsys: pytest.CaptureFixture[st
     bad = write(tmp_path, "name: x\nport: {url: 5}\n", "bench.yaml")
     code, _, err = run_cli(["validate", str(bad)], capsys)
     assert code == 2 and err == f"{bad}:2:13: port.url: 5: input should be a valid string\n"
+
+
+json_like = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=8),
+    lambda inner: st.lists(inner, max_size=4)
+    | st.dictionaries(st.sampled_from(["name", "sweep", "odr_hz", "usart_baud", "axis",
+                                       "capture", "frames", "duration_s", "zip", "exclude",
+                                       "bench", "port", "limits", "metric", "max", "x"]),
+                      inner, max_size=5),
+    max_leaves=20,
+)
+
+
+@settings(max_examples=100, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(text=st.text(max_size=200))
+def test_any_text_never_crashes(tmp_path: Path, text: str) -> None:
+    p = write(tmp_path, text.encode("utf-8", errors="surrogatepass"))
+    assert validate_files([p]) in (0, 2)
+
+
+@settings(max_examples=100, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=json_like)
+def test_any_structure_never_crashes(tmp_path: Path, data: Any) -> None:
+    doc = {"name": "fz", "sweep": data} if not isinstance(data, dict) else data
+    p = write(tmp_path, yaml.safe_dump(doc))
+    assert validate_files([p]) in (0, 2)
