@@ -1,0 +1,101 @@
+"""Power spectral density (Welch), noise density, accumulated block by block.
+
+Conventions: one-sided PSD in g²/Hz (``scipy.signal.welch``: Hann window, ``scaling="density"``,
+each segment's mean removed — ``detrend="constant"`` — so DC is removed), averaged over all
+segments of the record (mean). The amplitude spectral density is ASD = √PSD (one-sided) in
+g/√Hz; the *noise density* is the median ASD over a band, in µg/√Hz. The frequency axis comes
+from the sample rate passed in — for bench runs the MCU frame rate measured from its counters.
+
+Large records: the record is processed in groups of whole Welch segments, each group read and
+converted to float64 on its own, and the per-group means are combined with segment-count weights;
+the result equals one ``scipy.signal.welch`` call over the whole record (to rounding).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import welch
+
+from benchctl.analysis._base import DEFAULT_CHUNK, Result, SampleSource
+
+
+@dataclass(frozen=True)
+class Psd(Result):
+    """One-sided Welch PSD: ``freq_hz`` (Hz), ``psd_g2_hz`` (g²/Hz); segment bookkeeping."""
+
+    freq_hz: np.ndarray
+    psd_g2_hz: np.ndarray
+    fs_hz: float
+    nperseg: int
+    noverlap: int
+    n_segments: int
+    window: str = "hann"
+    detrend: str = "constant"
+
+    @property
+    def resolution_hz(self) -> float:
+        """Bin spacing fs / nperseg (Hz)."""
+        return self.fs_hz / self.nperseg
+
+    def asd_ug_rthz(self) -> np.ndarray:
+        """One-sided amplitude spectral density √PSD in µg/√Hz."""
+        return np.sqrt(self.psd_g2_hz) * 1e6
+
+
+def welch_psd(
+    source: SampleSource,
+    fs_hz: float,
+    *,
+    scale: float = 1.0,
+    nperseg: int = 16384,
+    overlap: float = 0.5,
+    chunk: int = DEFAULT_CHUNK,
+) -> Psd:
+    """Welch PSD of ``source`` (× ``scale`` → g) at ``fs_hz``; see the module conventions.
+
+    ``nperseg`` is clipped to the record length; ``overlap`` is a fraction in [0, 1).
+    """
+    n = len(source)
+    if n < 8:
+        raise ValueError(f"record too short for a PSD: {n} samples")
+    if not 0.0 <= overlap < 1.0:
+        raise ValueError(f"overlap must be in [0, 1), got {overlap!r}")
+    nperseg = int(min(nperseg, n))
+    noverlap = round(overlap * nperseg)
+    noverlap = min(noverlap, nperseg - 1)
+    step = nperseg - noverlap
+    n_seg = (n - noverlap) // step
+    group = max(1, (chunk - noverlap) // step)
+    acc = np.zeros(nperseg // 2 + 1)
+    freq = np.zeros(0)
+    for k0 in range(0, n_seg, group):
+        k1 = min(n_seg, k0 + group)
+        a = k0 * step
+        b = (k1 - 1) * step + nperseg
+        block = np.asarray(source[a:b], dtype=np.float64)
+        if scale != 1.0:
+            block = block * scale
+        freq, p = welch(
+            block, fs=fs_hz, window="hann", nperseg=nperseg, noverlap=noverlap,
+            detrend="constant", scaling="density", return_onesided=True, average="mean",
+        )
+        acc += p * (k1 - k0)
+    return Psd(
+        freq_hz=freq,
+        psd_g2_hz=acc / n_seg,
+        fs_hz=float(fs_hz),
+        nperseg=nperseg,
+        noverlap=noverlap,
+        n_segments=n_seg,
+    )
+
+
+def noise_density_ug_rthz(psd: Psd, band_hz: tuple[float, float]) -> float:
+    """Median one-sided ASD (µg/√Hz) over ``band_hz = (low, high)`` Hz (inclusive)."""
+    lo, hi = band_hz
+    sel = (psd.freq_hz >= lo) & (psd.freq_hz <= hi)
+    if not np.any(sel):
+        raise ValueError(f"no PSD bins in band {lo:g}…{hi:g} Hz")
+    return float(np.median(np.sqrt(psd.psd_g2_hz[sel]))) * 1e6
