@@ -38,6 +38,32 @@ PROGRESS_INTERVAL_S = 0.2
 STATUSES = ("complete", "failed", "aborted")
 
 
+class SampleSink:
+    """Growing int16 buffer (amortised doubling from an expected size): the decoded samples
+    of a stream are held once, not as a list of blocks plus their concatenation."""
+
+    def __init__(self, expected: int) -> None:
+        self._buf = np.empty(max(1024, expected), dtype=np.int16)
+        self.size = 0
+
+    def append(self, block: np.ndarray) -> None:
+        end = self.size + block.size
+        if end > self._buf.size:
+            grown = np.empty(max(end, 2 * self._buf.size), dtype=np.int16)
+            grown[: self.size] = self._buf[: self.size]
+            self._buf = grown
+        self._buf[self.size : end] = block
+        self.size = end
+
+    def array(self) -> np.ndarray:
+        """The samples (a view when the buffer is exactly full, else a trimmed copy)."""
+        if self.size == self._buf.size:
+            return self._buf
+        out = self._buf[: self.size].copy()
+        self._buf = np.empty(0, dtype=np.int16)
+        return out
+
+
 @dataclass
 class CaptureProgress:
     """Progress of the measured stream (settle stream: ``phase == "settle"``)."""
@@ -67,7 +93,7 @@ class RunRecord:
     #: False when retrying the same spec cannot help (the device refused a setting with
     #: ERR 101/102, or the read-back contradicts the spec); True for link/timeouts/faults.
     retryable: bool = True
-    raw: bytes = b""
+    raw: bytes | bytearray = b""
     samples: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int16))
     decoder: DecoderStats = field(default_factory=DecoderStats)
     identity: Identity | None = None
@@ -144,7 +170,7 @@ def capture_run(
                 return _finish(record, "aborted", None)
         record.stat_before = device.stat()
         decoder = FrameDecoder()
-        parts: list[np.ndarray] = []
+        parts = SampleSink(record.frames_requested)
         cb = _progress_cb(progress, record.frames_requested, "measure", decoder, parts)
         try:
             result = device.stream(
@@ -178,7 +204,7 @@ def _progress_cb(
     total: int,
     phase: str,
     decoder: FrameDecoder | None = None,
-    parts: list[np.ndarray] | None = None,
+    parts: SampleSink | None = None,
 ) -> Callable[[StreamProgress], None] | None:
     """on_chunk callback: feeds the decoder (measure phase), reports every ~0.2 s."""
     if progress is None and decoder is None:
@@ -209,18 +235,18 @@ def _progress_cb(
 
 
 def _keep_stream(
-    record: RunRecord, result: StreamResult, decoder: FrameDecoder, parts: list[np.ndarray]
+    record: RunRecord, result: StreamResult, decoder: FrameDecoder, parts: SampleSink
 ) -> None:
     record.raw = result.raw
     record.decoder = decoder.finish()
-    record.samples = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int16)
+    record.samples = parts.array()
     record.end = result.end
     record.chunk_times_s = result.chunk_times_s
     record.chunk_end_offsets = result.chunk_end_offsets
     record.stream_start_utc = result.start_utc
 
 
-def _keep_partial(record: RunRecord, raw: bytes) -> None:
+def _keep_partial(record: RunRecord, raw: bytes | bytearray) -> None:
     """A stream that timed out: keep (and decode) whatever arrived."""
     from benchctl.protocol import decode_frames
 

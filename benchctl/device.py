@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import math
 import time
+from array import array
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -42,6 +43,8 @@ POLL_S = 0.05
 #: Host wait after switching its own baud before sending (docs/protocol.md: >= 20 ms), s.
 BAUD_SETTLE_S = 0.025
 _MAX_READ = 1 << 20
+#: Bytes asked for per stream read when fewer are waiting (s. Device._read_some).
+STREAM_READ = 1 << 14
 
 
 class DeviceError(BenchUnavailable):
@@ -121,7 +124,7 @@ class StreamResult:
     """
 
     requested_frames: int
-    raw: bytes
+    raw: bytes | bytearray
     end: EndLine
     start_utc: datetime
     start_monotonic: float
@@ -164,11 +167,15 @@ class Device:
         except (serial.SerialException, OSError) as exc:
             raise DeviceError(f"write to {self.ser.port} failed: {exc}") from exc
 
-    def _read_some(self) -> bytes:
-        """One bounded read (<= POLL_S when nothing arrives)."""
+    def _read_some(self, want: int = 1) -> bytes:
+        """One bounded read (<= POLL_S): everything waiting, or up to ``want`` bytes.
+
+        Asking for more than is waiting makes a real port return when ``want`` bytes arrived
+        or after its timeout (POLL_S), so a stream is read in <= ~20 chunks/s, not per byte.
+        """
         try:
             waiting = self.ser.in_waiting
-            return self.ser.read(min(max(1, waiting), _MAX_READ))
+            return self.ser.read(min(max(1, waiting, want), _MAX_READ))
         except (serial.SerialException, OSError) as exc:
             raise DeviceError(f"read from {self.ser.port} failed: {exc}") from exc
 
@@ -472,8 +479,8 @@ class Device:
         # Anything already buffered after the OK line is stream payload.
         buf = self._rx
         self._rx = bytearray()
-        times: list[float] = []
-        offsets: list[int] = []
+        times = array("d")  # compact: a 12 h stream may have ~10^6 chunks
+        offsets = array("q")
         delivered = 0
         search_from = 0
         stopped = False
@@ -518,7 +525,8 @@ class Device:
                     f"({len(buf)} bytes received)",
                     bytes(buf),
                 )
-            chunk = self._read_some()
+            expected = STREAM_READ if n_frames == 0 else 3 * n_frames + 80 - len(buf)
+            chunk = self._read_some(min(STREAM_READ, max(1, expected)))
             if chunk:
                 last_data = time.monotonic()
                 buf += chunk
@@ -526,8 +534,9 @@ class Device:
                 offsets.append(len(buf))
         nl = buf.find(b"\n", end_at)
         end_line = bytes(buf[end_at:nl]).rstrip(b"\r")
-        payload = bytes(buf[:end_at])
         self._rx = bytearray(buf[nl + 1 :])
+        del buf[end_at:]  # the payload, without copying it (a 12 h stream is ~414 MB)
+        payload = buf
         if on_chunk is not None and len(payload) > delivered:
             on_chunk(StreamProgress(payload[delivered:], len(payload), time.monotonic() - t0))
         try:
@@ -548,9 +557,9 @@ class Device:
             start_utc=start_utc,
             start_monotonic=t0,
             end_utc=datetime.now(UTC),
-            chunk_times_s=np.asarray(times, dtype=np.float64).reshape(n_chunks),
+            chunk_times_s=np.frombuffer(times, dtype=np.float64).reshape(n_chunks).copy(),
             chunk_end_offsets=np.minimum(
-                np.asarray(offsets, dtype=np.int64).reshape(n_chunks), len(payload)
+                np.frombuffer(offsets, dtype=np.int64).reshape(n_chunks), len(payload)
             ),
             stopped=stopped,
             trailing_lines=trailing,

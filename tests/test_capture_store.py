@@ -325,3 +325,17 @@ def test_retryable_flag() -> None:
     assert rec.status == "failed" and rec.retryable is True
     _, rec, _ = run()
     assert rec.status == "complete" and rec.retryable is True
+
+
+def test_sample_sink_grows_and_trims() -> None:
+    from benchctl.capture import SampleSink
+
+    sink = SampleSink(1024)
+    blocks = [np.arange(k, dtype=np.int16) for k in (0, 1000, 24, 3000, 1)]
+    for b in blocks:
+        sink.append(b)
+    np.testing.assert_array_equal(sink.array(), np.concatenate(blocks))
+    exact = SampleSink(1024)
+    exact.append(np.ones(1024, dtype=np.int16))
+    assert exact.array().size == 1024
+    assert SampleSink(10).array().size == 0
