@@ -361,3 +361,21 @@ def test_interrupt_gives_130_and_aborted_run(camp: Path, tmp_path: Path) -> None
     end = read_journal(Path(s.run_dir) / "journal.jsonl")[-1]
     assert end["event"] == "campaign_end" and end["signal"] == "SIGTERM"
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # handler restored
+
+
+def test_resume_refuses_changed_bench_config_and_takes_an_explicit_dir(
+    camp: Path, tmp_path: Path
+) -> None:
+    bench = tmp_path / "b.yaml"
+    bench.write_text('name: b1\nport:\n  url: "sim://x"\n  timeout_s: 0.5\n')
+    first = _run(camp, tmp_path, FakeBackend(), benches=[bench])
+    bench.write_text('# comments do not count\nname: b1\nport:\n  url: "sim://x"\n'
+                     '  timeout_s: 0.5\n')
+    again = _run(camp, tmp_path, FakeBackend(), benches=[bench], resume=True,
+                 resume_dir=Path(first.run_dir))
+    assert again.exit_code == EXIT_OK and again.run_dir == first.run_dir
+    assert all(r.skipped for r in again.runs)
+    bench.write_text('name: b1\nport:\n  url: "sim://x"\n  timeout_s: 0.7\n')
+    with pytest.raises(ConfigError, match="bench config 'b1' changed"):
+        _run(camp, tmp_path, FakeBackend(), benches=[bench], resume=True,
+             resume_dir=tmp_path / "out" / "fake")

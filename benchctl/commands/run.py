@@ -17,6 +17,7 @@ from typing import IO, Annotated, Any
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
@@ -134,14 +135,16 @@ class RichReporter(LineReporter):
             "campaign", total=total, completed=total - pending, info=""
         )
         for b in benches:
-            self.bench_tasks[b] = self.progress.add_task(f"[{b}] idle", total=None, info="")
+            self.bench_tasks[b] = self.progress.add_task(escape(f"[{b}] idle"), total=None,
+                                                         info="")
 
     def run_started(self, bench: str, spec: RunSpec, attempt: int, total: int) -> None:
         super().run_started(bench, spec, attempt, total)
         tid = self.bench_tasks.get(bench)
         if tid is not None:
-            self.progress.reset(tid, total=None, description=f"[{bench}] {_run_label(spec)} "
-                                f"#{attempt}", info="connecting/configuring")
+            self.progress.reset(tid, total=None,
+                                description=escape(f"[{bench}] {_run_label(spec)} #{attempt}"),
+                                info="connecting/configuring")
 
     def run_progress(self, bench: str, spec: RunSpec, progress: RunProgress) -> None:
         tid = self.bench_tasks.get(bench)
@@ -163,6 +166,9 @@ class RichReporter(LineReporter):
         super().run_finished(outcome)
         if self.campaign_task is not None:
             self.progress.update(self.campaign_task, completed=self.finished)
+        tid = self.bench_tasks.get(outcome.bench or "")
+        if tid is not None and outcome.frames is not None:
+            self.progress.update(tid, completed=outcome.frames, info=outcome.status)
         if outcome.status != "complete":
             self.progress.console.print(f"[{outcome.bench}] {outcome.status} "
                                         f"{_run_label(outcome)}: {outcome.reason}",
