@@ -16,6 +16,7 @@ from test_firmware_support import REPO, cmd, make, require, sil_process, sil_ser
 from benchctl import adxl346, timing
 from benchctl.bench import BenchConfig
 from benchctl.protocol import decode_frames
+from benchctl.store import read_run
 
 pytestmark = pytest.mark.firmware
 
@@ -157,4 +158,12 @@ def test_smoke_campaign_runs_on_sil(tmp_path: Path) -> None:
     assert summary["status"] == "complete"
     assert [r["status"] for r in summary["runs"]] == ["complete"] * len(summary["runs"])
     assert all(r["sync_losses"] == 0 for r in summary["runs"])
-    assert len(list((out / "smoke" / "latest" / "runs").glob("*.h5"))) == len(summary["runs"])
+    files = sorted((out / "smoke" / "latest" / "runs").glob("*.h5"))
+    assert len(files) == len(summary["runs"])
+    for f in files:
+        run = read_run(f)
+        assert run.identity["board"] == "host-sil"
+        # the firmware's END line (MCU ticks) against the planner's prediction for the profile
+        assert run.device["mcu_frame_rate_hz"] == pytest.approx(
+            run.prediction["frame_rate_hz"], rel=1e-3
+        )

@@ -12,6 +12,7 @@ import functools
 import shutil
 import socket
 import subprocess
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -129,6 +130,8 @@ def qemu_serial(elf: Path, attempts: int = 3) -> Iterator[serial.SerialBase]:
             str(elf),
         ]
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        watchdog = threading.Timer(QEMU_TIMEOUT_S, proc.kill)  # hard limit of the session
+        watchdog.start()
         start = time.monotonic()
         ser = None
         try:
@@ -151,6 +154,7 @@ def qemu_serial(elf: Path, attempts: int = 3) -> Iterator[serial.SerialBase]:
             assert time.monotonic() - start < QEMU_TIMEOUT_S, "QEMU session over its time limit"
             return
         finally:
+            watchdog.cancel()
             if ser is not None:
                 ser.close()
             proc.kill()

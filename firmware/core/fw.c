@@ -578,11 +578,13 @@ static void stream_frame(fw_t *fw)
         stream_finish(fw);
         return;
     }
-    p->put(p->ctx, 0xCC);
+    uint8_t frame[FW_FRAME_BYTES];
+    fw_frame_encode(frame, fw->sample);
+    p->put(p->ctx, frame[0]);
     p->tx_wait(p->ctx, pacing);
-    p->put(p->ctx, fw->sample[0]);
+    p->put(p->ctx, frame[1]);
     p->tx_wait(p->ctx, pacing);
-    p->put(p->ctx, fw->sample[1]);
+    p->put(p->ctx, frame[2]);
     fw->stream_sent++;
     fw->frames_total++;
     if (!fw->stream_n || fw->stream_sent < fw->stream_n) {

@@ -97,3 +97,10 @@ int32_t fw_baud_error_ppm(uint64_t baud, uint32_t brr, uint32_t clk_hz)
     if (got == 0) return 0;
     return (int32_t)((num - got) * 1000000LL / got);
 }
+
+void fw_frame_encode(uint8_t out[FW_FRAME_BYTES], const uint8_t sample[2])
+{
+    out[0] = FW_FRAME_SYNC;
+    out[1] = sample[0];
+    out[2] = sample[1];
+}

@@ -29,6 +29,12 @@
 #define FW_BRR_MIN 16UL
 #define FW_BRR_MAX 0xFFFFUL
 
+#define FW_FRAME_SYNC 0xCC
+#define FW_FRAME_BYTES 3
+
+/** Stream frame: 0xCC, DATAx0 (low register, read first), DATAx1 (high), unmodified. */
+void fw_frame_encode(uint8_t out[FW_FRAME_BYTES], const uint8_t sample[2]);
+
 /** Canonical protocol text of rate code 0..15 ("0.10" ... "3200"). */
 const char *fw_odr_text(unsigned code);
 

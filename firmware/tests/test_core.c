@@ -124,6 +124,10 @@ static void test_tables(void)
     CHECK_EQ(fw_axis_reg(0), 0x32);
     CHECK_EQ(fw_axis_reg(1), 0x34);
     CHECK_EQ(fw_axis_reg(2), 0x36);
+    uint8_t frame[3];
+    const uint8_t sample[2] = {0xCC, 0xFF};
+    fw_frame_encode(frame, sample);
+    CHECK(frame[0] == 0xCC && frame[1] == 0xCC && frame[2] == 0xFF); /* data bytes unmodified */
 }
 
 static void test_numbers(void)
