@@ -195,12 +195,15 @@ class SimDevice:
         change (event, stream end) if sooner; inf if nothing is pending."""
         t_evt = self._next_event()
         acc = 0
+        t_last = INF  # arrival of the last pending byte when fewer than k are pending
         for seg in self.fw.out:
             if isinstance(seg, BytesSeg):
                 rem = len(seg.data) - seg.pos
                 if acc + rem >= k:
                     return min(t_evt, float(seg.times[seg.pos + k - acc - 1]))
                 acc += rem
+                if rem:
+                    t_last = float(seg.times[-1])
                 continue
             assert isinstance(seg, StreamSeg)
             n = seg.n_final()
@@ -209,7 +212,7 @@ class SimDevice:
                 b = seg.pos + k - acc - 1
                 return min(t_evt, float(seg.engine.byte_arrival(b, b + 1)[0]))
             return min(t_evt, seg.end_time())
-        return t_evt
+        return min(t_evt, t_last)
 
     def pending_bytes(self, limit: int) -> int:
         """Bytes the device will send without further input (counted up to ``limit``)."""

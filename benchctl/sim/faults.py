@@ -12,7 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 
 class FaultConfig(BaseModel):
@@ -63,12 +63,13 @@ class FaultConfig(BaseModel):
             return (v, v)
         return v
 
-    @model_validator(mode="after")
-    def _check_len(self) -> FaultConfig:
-        lo, hi = self.garbage_len
+    @field_validator("garbage_len", mode="after")
+    @classmethod
+    def _check_len(cls, v: tuple[int, int]) -> tuple[int, int]:
+        lo, hi = v
         if not 1 <= lo <= hi:
-            raise ValueError(f"garbage_len must satisfy 1 <= min <= max, got {lo}-{hi}")
-        return self
+            raise ValueError(f"must satisfy 1 <= min <= max, got {lo}-{hi}")
+        return v
 
     @property
     def clock_factor(self) -> float:

@@ -104,7 +104,7 @@ class Serial(SerialBase):
                 if self._cancel_read.is_set():
                     break
                 t = dev.time_for(size - len(dev.buf))
-                if t > deadline:
+                if t > deadline or t == INF:
                     if deadline < INF:
                         dev.set_now(deadline)
                         dev.advance(deadline)
