@@ -16,6 +16,11 @@ fw_num_status_t fw_parse_number(const char *s, size_t n, fw_num_t *out)
     out->whole = 0;
     out->is_integer = 1;
     if (n == 0) return FW_NUM_SYNTAX;
+    if (s[0] == '-') { /* a well-formed negative number is a value out of range */
+        fw_num_status_t st = n > 1 && s[1] != '-' ? fw_parse_number(s + 1, n - 1, out) : FW_NUM_SYNTAX;
+        out->micro = out->whole = 0;
+        return st == FW_NUM_SYNTAX ? FW_NUM_SYNTAX : FW_NUM_RANGE;
+    }
     if (n > 2 && s[0] == '0' && (s[1] == 'x' || s[1] == 'X')) {
         uint64_t v = 0;
         for (size_t i = 2; i < n; i++) {

@@ -15,7 +15,8 @@ typedef struct {
 /** Largest accepted integer part (values above parse as FW_NUM_RANGE). */
 #define FW_NUM_MAX_WHOLE 999999999999ULL
 
-/** Parse s[0..n): "123", "0.78", "12.5", "0x2C". Signs, exponents, junk: FW_NUM_SYNTAX. */
+/** Parse s[0..n): "123", "0.78", "12.5", "0x2C". A well-formed negative number ("-1"):
+ *  FW_NUM_RANGE (value not allowed, ERR 102). Exponents, "+", junk: FW_NUM_SYNTAX. */
 fw_num_status_t fw_parse_number(const char *s, size_t n, fw_num_t *out);
 
 /** Case-insensitive compare of a token against an upper-case keyword. */

@@ -144,7 +144,11 @@ static void test_numbers(void)
     CHECK_EQ(fw_parse_number("3200", 4, &v), FW_NUM_OK);
     CHECK_EQ(v.whole, 3200);
     CHECK_EQ(fw_parse_number("abc", 3, &v), FW_NUM_SYNTAX);
-    CHECK_EQ(fw_parse_number("-1", 2, &v), FW_NUM_SYNTAX);
+    CHECK_EQ(fw_parse_number("-1", 2, &v), FW_NUM_RANGE);
+    CHECK_EQ(fw_parse_number("-", 1, &v), FW_NUM_SYNTAX);
+    CHECK_EQ(fw_parse_number("--1", 3, &v), FW_NUM_SYNTAX);
+    CHECK_EQ(fw_parse_number("-x", 2, &v), FW_NUM_SYNTAX);
+    CHECK_EQ(fw_parse_number("+1", 2, &v), FW_NUM_SYNTAX);
     CHECK_EQ(fw_parse_number("1e9", 3, &v), FW_NUM_SYNTAX);
     CHECK_EQ(fw_parse_number(".", 1, &v), FW_NUM_SYNTAX);
     CHECK_EQ(fw_parse_number("0x", 2, &v), FW_NUM_SYNTAX);
