@@ -60,20 +60,21 @@ class Serial(SerialBase):
                 dev.set_host_baud(float(self._baudrate))
 
     # --- helpers -------------------------------------------------------------------------
-    def _dev(self) -> SimDevice:
+    def _dev(self, reading: bool = False) -> SimDevice:
         dev = self._device
         if not self.is_open or dev is None:
             raise PortNotOpenError()
         if dev.connection != self._conn:
             raise SerialException("sim: the device was opened by another port")
-        if dev.disconnected:
+        if dev.disconnected and not (reading and dev.buf):
+            # the bytes received before the disconnect can still be read
             raise SerialException("sim: device disconnected (fault.disconnect_after)")
         return dev
 
     # --- data ----------------------------------------------------------------------------
     @property
     def in_waiting(self) -> int:
-        dev = self._dev()
+        dev = self._dev(reading=True)
         with dev.lock:
             now = dev.now()
             dev.advance(now)
@@ -89,7 +90,7 @@ class Serial(SerialBase):
             return len(dev.buf)
 
     def read(self, size: int = 1) -> bytes:
-        dev = self._dev()
+        dev = self._dev(reading=True)
         if size <= 0:
             return b""
         self._cancel_read.clear()
