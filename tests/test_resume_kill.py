@@ -52,7 +52,7 @@ def _kill_at(proc: subprocess.Popen[str], rng: random.Random, after_start: bool)
     t.start()
     if after_start:
         began.wait(30)
-        time.sleep(rng.uniform(0.0, 1.2))
+        time.sleep(rng.uniform(0.0, 1.0))
     else:
         time.sleep(rng.uniform(0.1, 2.5))
     proc.kill()

@@ -186,7 +186,7 @@ def test_exit_130_on_sigint_and_sigterm_aborted_run_written(tmp_path: Path) -> N
 
 def test_exit_3_second_process_on_the_same_bench(tmp_path: Path) -> None:
     bench = write_bench(tmp_path, "busy", "sim://cli6?seed=1&realtime=1")
-    camp = write_campaign(tmp_path, "c6", frames=4000, odr="[100]")
+    camp = write_campaign(tmp_path, "c6", frames=200_000, odr="[100]")  # ~60 s if left alone
     first = start_cli(tmp_path, camp, "--bench", bench, "--out", "out1")
     try:
         _wait_for(first, "start 0000_")
@@ -196,8 +196,9 @@ def test_exit_3_second_process_on_the_same_bench(tmp_path: Path) -> None:
         assert len(r.stderr.strip().splitlines()) == 1
         assert not (tmp_path / "out2").exists()
     finally:
+        first.send_signal(signal.SIGTERM)
         first.communicate(timeout=30)
-    assert first.returncode == 0
+    assert first.returncode == 130
 
 
 def test_stale_lock_of_a_killed_run_is_taken_over(tmp_path: Path) -> None:
