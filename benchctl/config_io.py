@@ -125,9 +125,37 @@ def _line_col(text: str, index: int) -> tuple[int, int]:
     return line, col
 
 
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that reads ``1e6`` as a float (YAML 1.2 rule; YAML 1.1 needs a dot) and
-    reports values Python cannot build (a 5000-digit int, 2020-13-45) at their node."""
+try:  # libyaml's scanner/parser (events) when PyYAML has it: ~5x faster than pure Python
+    from yaml._yaml import CParser  # type: ignore[import-not-found]
+
+    #: Reader + scanner + parser; their __init__ takes the stream.
+    _FRONT: tuple[type, ...] = (CParser,)
+    _POSITIONS_IN_BYTES = True  # libyaml reports reader positions in UTF-8 bytes
+except ImportError:  # pragma: no cover - PyYAML without libyaml
+    _FRONT = (yaml.reader.Reader, yaml.scanner.Scanner, yaml.parser.Parser)
+    _POSITIONS_IN_BYTES = False
+
+
+class _Loader(
+    yaml.composer.Composer,  # first: Python composer, deep nesting -> RecursionError, no crash
+    *_FRONT,  # type: ignore[misc]
+    yaml.constructor.SafeConstructor,
+    yaml.resolver.Resolver,
+):
+    """Safe loader that reads ``1e6`` as a float (YAML 1.2 rule; YAML 1.1 needs a dot) and
+    reports values Python cannot build (a 5000-digit int, 2020-13-45) at their node.
+
+    The composer is PyYAML's Python one on purpose: libyaml's C composer recurses on the C
+    stack and crashes (SIGSEGV) on ~10^5 nested brackets.
+    """
+
+    def __init__(self, stream: str) -> None:
+        _FRONT[0].__init__(self, stream)
+        for base in _FRONT[1:]:
+            base.__init__(self)
+        yaml.composer.Composer.__init__(self)
+        yaml.constructor.SafeConstructor.__init__(self)
+        yaml.resolver.Resolver.__init__(self)
 
     def construct_object(self, node: Node, deep: bool = False) -> Any:
         try:
@@ -140,7 +168,7 @@ class _Loader(yaml.SafeLoader):
 
 _Loader.yaml_implicit_resolvers = {
     k: [(tag, rx) for tag, rx in v if tag != "tag:yaml.org,2002:float"]
-    for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    for k, v in yaml.resolver.Resolver.yaml_implicit_resolvers.items()
 }
 _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
@@ -220,7 +248,10 @@ def load_yaml(path: Path | str, *, what: str = "a mapping") -> LoadedYaml:
         )
         raise ConfigError(f"{name}:{line}:{col}: {kind}: {problem}") from None
     except yaml.reader.ReaderError as exc:
-        line, col = _line_col(text, exc.position)
+        pos = exc.position
+        if _POSITIONS_IN_BYTES:
+            pos = len(text.encode("utf-8")[:pos].decode("utf-8", errors="ignore"))
+        line, col = _line_col(text, pos)
         raise ConfigError(
             f"{name}:{line}:{col}: YAML syntax error: unacceptable character "
             f"#x{exc.character:04x} (expected printable text)"
@@ -232,7 +263,7 @@ def load_yaml(path: Path | str, *, what: str = "a mapping") -> LoadedYaml:
     except RecursionError:
         raise ConfigError(f"{name}:1:1: YAML nesting too deep") from None
     finally:
-        if loader is not None:
+        if loader is not None and hasattr(loader, "dispose"):
             loader.dispose()
     return LoadedYaml(path, text, hashlib.sha256(raw).hexdigest(), data, root)
 
@@ -405,7 +436,7 @@ def validate_model(
     try:
         obj = model.model_validate(payload, context=context)
     except ValidationError as exc:
-        best: tuple[tuple[tuple[int, int], bool], str] | None = None
+        best: tuple[tuple[bool, tuple[int, int]], str] | None = None
         for err in exc.errors(include_url=False):
             raw_loc = tuple(err["loc"])
             if raw_loc and raw_loc[-1] == "[key]":  # a mapping key of the wrong type
@@ -420,11 +451,12 @@ def validate_model(
                 loc = _clean_loc(loaded, raw_loc)
                 pos = loaded.locate(loc, key=err["type"] == "extra_forbidden")
                 text = _message(model, dict(err), loc)
-            rank = (pos, err["type"] == "missing")  # at one spot, prefer the specific error
+            # a missing key is often a misspelt one: report the unknown/wrong key first
+            rank = (err["type"] == "missing", pos)
             if best is None or rank < best[0]:
                 best = (rank, text)
         assert best is not None
-        ((line, col), _), text = best
+        (_, (line, col)), text = best
         raise ConfigError(f"{loaded.name}:{line}:{col}: {text}") from None
     except RecursionError:
         raise ConfigError(f"{loaded.name}:1:1: input nested too deeply") from None

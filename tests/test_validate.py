@@ -115,7 +115,7 @@ def lines_of(text: str) -> list[str]:
          r":4:16: sweep\.odr_hz\[1\]: 3000 is not an ADXL346 output data rate \(allowed: 0\.10, "),
         # broken YAML: the parser's own line/col
         (lambda t: t.replace("read_mode: [pair, burst]", "read_mode: [pair, burst"),
-         r":9:8: YAML syntax error: expected .,. or .\]., but got .:."),
+         r":9:8: YAML syntax error: (did not find )?expected ',' or '\]'"),
         (lambda t: t.replace("capture:\n  duration_s: 2\n", "capture:\n  frames: 10\n"
                              "  duration_s: 2\n"),
          r":10:3: capture: give exactly one of duration_s"),
@@ -222,6 +222,28 @@ def test_one_line_per_file_mixed(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert lines_of(err) == [f"{bad}:21:1: x: unknown key (allowed: name, description, bench, "
                              "output, sweep, zip, exclude, repeats, order, seed, capture, "
                              "analysis, limits)"]
+
+
+@pytest.mark.parametrize("libyaml", [True, False])
+def test_deep_nesting_subprocess(tmp_path: Path, libyaml: bool) -> None:
+    """10^5 nested brackets: one located line, no crash (libyaml's C composer segfaults)."""
+    deep = write(tmp_path, "name: " + "[" * 100_000 + "]" * 100_000 + "\n", "deep.yaml")
+    broken = write(tmp_path, "name: x\nsweep: [1\n", "broken.yaml")
+    ctrl = write(tmp_path, "name: é\ndescription: \x01\n", "ctrl.yaml")
+    prelude = "" if libyaml else "import sys; sys.modules['yaml._yaml'] = None; "
+    code = prelude + "from benchctl.cli import main; main()"
+    proc = subprocess.run(
+        [sys.executable, "-c", code, "validate", str(deep), str(broken), str(ctrl)],
+        capture_output=True, text=True, timeout=120, cwd=REPO,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stdout == ""
+    assert lines_of(proc.stderr) == [
+        f"{deep}:1:1: YAML nesting too deep",
+        lines_of(proc.stderr)[1],
+        f"{ctrl}:2:14: YAML syntax error: unacceptable character #x0001 (expected printable text)",
+    ]
+    assert re.match(re.escape(str(broken)) + r":3:1: YAML syntax error: ", lines_of(proc.stderr)[1])
 
 
 def test_usage_errors_have_no_traceback(capsys: pytest.CaptureFixture[str]) -> None:
@@ -381,12 +403,8 @@ def test_1000_malformed_campaigns(tmp_path: Path, capsys: pytest.CaptureFixture[
     paths = []
     for i, content in enumerate(variants):
         paths.append(write(tmp_path, content, f"m{i:04d}.yaml"))
-    # each file on its own: exit code 2, nothing on stdout
-    for i, p in enumerate(paths):
-        assert validate_files([p]) == 2, (i, variants[i])
-        out, _ = capsys.readouterr()
-        assert out == "", (i, variants[i], out)
-    # all at once through the real entry point: one located line per file, in order
+    # all at once through the real entry point: one located line per file, in order (so every
+    # single file failed: a valid one would print "ok: …" on stdout instead)
     code, out, err = run_cli(["validate", *map(str, paths)], capsys)
     assert code == 2 and out == ""
     assert "Traceback" not in err and "Error:" not in err
