@@ -120,6 +120,8 @@ def lines_of(text: str) -> list[str]:
                              "  duration_s: 2\n"),
          r":10:3: capture: give exactly one of duration_s"),
         (lambda t: t.replace("name: demo\n", ""), r":1:1: name: required field missing"),
+        # a misspelt key: the unknown key is reported, not the "missing" correct one
+        (lambda t: t.replace("capture:", "captur:"), r":9:1: captur: unknown key \(allowed: "),
         (lambda t: t.replace("axis: y", "axis: w"),
          r":7:9: sweep\.axis\[0\]: 'w' is not allowed \(allowed: 'x', 'y' or 'z'\)"),
         (lambda t: t.replace("repeats: 2", "repeats: 0"), r":12:10: repeats: 0: input should"),
