@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from benchctl.errors import ConfigError
 from benchctl.store import read_run, run_file_is_complete
 
 REPO = Path(__file__).resolve().parents[1]
@@ -212,6 +213,29 @@ def test_stale_lock_of_a_killed_run_is_taken_over(tmp_path: Path) -> None:
     assert r.returncode == 0, r.stderr
     assert "took over a stale lock" in r.stdout and f"pid {first.pid}" in r.stdout
     assert "is not running" in r.stdout
+
+
+def test_resume_dir_either_side_of_the_campaign(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from benchctl.cli import app
+
+    bench = write_bench(tmp_path, "simR", "sim://cliR?seed=1")
+    camp = write_campaign(tmp_path, "cR", frames=100, odr="[100]")
+    runner = CliRunner()
+    env = cli_env(tmp_path)
+    first = runner.invoke(app, ["run", str(camp), "--bench", str(bench), "--out",
+                                str(tmp_path / "out"), "--json"], env=env)
+    assert first.exit_code == 0, first.output
+    d = run_dir_of(tmp_path / "out", "cR")
+    for args in ([str(camp), "--resume", str(d)], ["--resume", str(d), str(camp)]):
+        r = runner.invoke(app, ["run", *args, "--bench", str(bench), "--json"], env=env)
+        assert r.exit_code == 0, r.output
+        assert json.loads(r.stdout)["counts"]["skipped"] == 1
+    r = runner.invoke(app, ["run", str(camp), str(d), "--bench", str(bench)], env=env)
+    # (CliRunner bypasses benchctl.cli.main, which maps ConfigError to exit 2)
+    assert isinstance(r.exception, ConfigError) and "only taken after --resume" in str(
+        r.exception)
 
 
 _ = pytest

@@ -236,6 +236,8 @@ def register(app: typer.Typer) -> None:
                                                    "retry wait, s")] = 30.0,
     ) -> None:
         """Run a campaign on its bench(es); exit 0 only if every run completed."""
+        if resume and resume_dir is not None and campaign.is_dir() and resume_dir.is_file():
+            campaign, resume_dir = resume_dir, campaign  # `run --resume DIR CAMPAIGN`
         if resume_dir is not None and not resume:
             raise ConfigError(f"unexpected argument {resume_dir} (a run directory is only "
                               "taken after --resume)")
