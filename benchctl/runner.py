@@ -665,6 +665,10 @@ def run_campaign(
             state = journal_state(read_journal(run_dir / outdir.JOURNAL))
             if state.start is not None:
                 changes = resume_changes(state.start, loaded.sha256, bench_info)
+            elif (run_dir / outdir.CAMPAIGN_COPY).is_file():  # killed before its first event
+                copy = (run_dir / outdir.CAMPAIGN_COPY).read_text(encoding="utf-8")
+                if copy != loaded.text:
+                    changes = ["campaign text changed (differs from the copy in the run dir)"]
             if changes and not opts.force:
                 raise ConfigError(f"--resume {run_dir}: {changes[0]} since that run"
                                   + (f" (and {len(changes) - 1} more)" if len(changes) > 1

@@ -379,3 +379,17 @@ def test_resume_refuses_changed_bench_config_and_takes_an_explicit_dir(
     with pytest.raises(ConfigError, match="bench config 'b1' changed"):
         _run(camp, tmp_path, FakeBackend(), benches=[bench], resume=True,
              resume_dir=tmp_path / "out" / "fake")
+
+
+def test_resume_of_a_dir_killed_before_its_first_event(camp: Path, tmp_path: Path) -> None:
+    first = _run(camp, tmp_path, FakeBackend())
+    d = Path(first.run_dir)
+    (d / "journal.jsonl").write_text("")  # as if killed right after creating the dir
+    for p in (d / "runs").iterdir():
+        p.unlink()
+    camp.write_text(CAMPAIGN.replace("frames: 30", "frames: 32"))
+    with pytest.raises(ConfigError, match="differs from the copy"):
+        _run(camp, tmp_path, FakeBackend(), resume=True)
+    camp.write_text(CAMPAIGN)
+    s = _run(camp, tmp_path, FakeBackend(), resume=True)
+    assert s.exit_code == EXIT_OK and not any(r.skipped for r in s.runs)
