@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import os
 import re
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,13 +28,11 @@ import yaml
 from benchctl import outdir
 from benchctl.errors import ConfigError
 from benchctl.protocol import FrameDecoder
-from benchctl.report.model import RunReport, Series
-from benchctl.store import RunData, read_run
+from benchctl.report.model import RunReport
+from benchctl.store import read_run
 
 #: Raw bytes decoded per block (a multiple of the HDF5 chunk keeps reads aligned).
 DECODE_BLOCK_BYTES = 3 * (1 << 22)
-#: Frames shown in the time-series excerpt.
-EXCERPT_FRAMES = 2000
 _ATTEMPT_RE = re.compile(r"^(\d{4}_.+?)\.attempt(\d+)\.(failed|aborted)\.h5$")
 
 
@@ -151,27 +149,6 @@ def decode_and_verify(path: Path, n_stored: int) -> DecodedRun:
     return DecodedRun(samples, stats.frames, stats.sync_losses, stats.discarded_bytes, ok, check)
 
 
-def frame_rate_hz(run: RunData, frames: int) -> tuple[float | None, float | None, str]:
-    """Received frame rate (Hz), record duration (s) and which time base gave it.
-
-    Prefers the MCU's END line (frames sent in ``ticks / tick_hz`` seconds: exact, free of host
-    scheduling jitter); falls back to the host receive times of the chunks (bytes received
-    between the first and the last chunk over that time).
-    """
-    dev = run.device
-    ticks, tick_hz = dev.get("mcu_ticks", -1), dev.get("tick_hz", -1)
-    if isinstance(ticks, int) and isinstance(tick_hz, int) and ticks > 0 and tick_hz > 0:
-        duration = ticks / tick_hz
-        sent = dev.get("frames_sent", -1)
-        n = sent if isinstance(sent, int) and sent > 0 else frames
-        return n / duration, duration, "mcu"
-    t, off = run.chunk_times_s, run.chunk_end_offsets
-    if t.size >= 2 and t[-1] > t[0]:
-        rate = (off[-1] - off[0]) / 3.0 / (t[-1] - t[0])
-        return float(rate), frames / float(rate), "host"
-    return None, None, "none"
-
-
 def campaign_analysis_section(campaign_yaml: str) -> dict[str, Any]:
     """The ``analysis:`` mapping of a campaign's YAML text ({} when absent)."""
     try:
@@ -180,9 +157,6 @@ def campaign_analysis_section(campaign_yaml: str) -> dict[str, Any]:
         return {}
     section = data.get("analysis") if isinstance(data, dict) else None
     return dict(section) if isinstance(section, dict) else {}
-
-
-Analyser = Callable[[RunData, DecodedRun, float | None, dict[str, Any]], RunReport]
 
 
 def analyse_file(path: str, settings_override: dict[str, Any] | None = None) -> RunReport:
@@ -206,20 +180,12 @@ def analyse_file(path: str, settings_override: dict[str, Any] | None = None) -> 
     decoded = decode_and_verify(p, run.n_samples)
     settings = (campaign_analysis_section(run.campaign_yaml) if settings_override is None
                 else settings_override)
-    rate, duration, _ = frame_rate_hz(run, decoded.frames)
-    return analyse_run(base, run, decoded, rate, duration, settings)
+    return analyse_run(base, run, decoded, settings)
 
 
 def _index_of(p: Path) -> int:
     m = re.match(r"^(\d+)_", p.name)
     return int(m.group(1)) if m else -1
-
-
-def excerpt(samples: np.ndarray, g_per_lsb: float, rate_hz: float | None) -> Series:
-    """The first EXCERPT_FRAMES samples in g against time (s; frame index if no rate)."""
-    n = min(EXCERPT_FRAMES, samples.size)
-    t = np.arange(n) / (rate_hz or 1.0)
-    return Series(t, samples[:n].astype(np.float64) * g_per_lsb)
 
 
 # --------------------------------------------------------------------------- batch

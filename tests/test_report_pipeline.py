@@ -35,15 +35,6 @@ def test_decode_and_verify_small_blocks_and_corruption(tmp_path: Path, monkeypat
     assert dec.samples[12_345] == run.samples[12_345] ^ 0x10
 
 
-def test_frame_rate_from_mcu_ticks(tmp_path: Path) -> None:
-    p = make_run_file(tmp_path / "0000_a.h5", n_frames=31_518, baud=105000)
-    run = read_run(p)
-    rate, duration, base = pipeline.frame_rate_hz(run, 31_518)
-    assert base == "mcu"
-    assert rate == pytest.approx(72e6 / 686 / 33.3, rel=1e-6)  # achieved baud / 33.3 bit times
-    assert duration == pytest.approx(10.0, rel=1e-3)
-
-
 def test_discover_keeps_complete_runs_and_unfinished_attempts(tmp_path: Path) -> None:
     d = make_results_dir(tmp_path, [
         {"n_frames": 1000},

@@ -42,7 +42,7 @@ def synthetic_run(index: int, baud: int, *, odr: float = 3200.0, axis: str = "y"
     run.psd = Series(f, asd)
     run.peaks_hz = peaks
     run.adev = Series(tau, adev, adev * 0.9, adev * 1.1)
-    run.adev_fit = adev * 1.01
+    run.adev_fits = {"IEEE 952 fit": adev * 1.01}
     run.fit_terms = [FitTerm("N", 290.0, "µg/√Hz"), FitTerm("B", 20.0, "µg")]
     run.raw_check = "raw bytes re-decoded: samples equal the stored samples"
     run.raw_matches = True

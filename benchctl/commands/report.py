@@ -1,9 +1,52 @@
-"""`benchctl report` (placeholder until its module lands)."""
+"""``benchctl report [RESULTS_DIR] [--check] [--jobs N] [--out DIR]``.
+
+Re-analyses every run of a results directory from its raw bytes (in parallel), writes
+report.html, report.json and summary.csv, prints the run table, and with ``--check`` judges
+the campaign's ``limits:`` (exit 1 when one fails). Thin: the work is in
+:mod:`benchctl.report.service`.
+"""
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+from typing import Annotated
+
 import typer
+
+from benchctl.errors import EXIT_OK, EXIT_RUNS_FAILED
 
 
 def register(app: typer.Typer) -> None:
-    """Register this module's commands on the app."""
+    """Register ``report`` on the app."""
+
+    @app.command("report")
+    def report_cmd(
+        results_dir: Annotated[
+            Path | None,
+            typer.Argument(help="results directory (default: latest campaign under ./results)"),
+        ] = None,
+        check: Annotated[
+            bool, typer.Option("--check", help="judge the campaign's limits; exit 1 on failure")
+        ] = False,
+        jobs: Annotated[
+            int | None,
+            typer.Option("--jobs", "-j", help="worker processes (default: number of CPUs)"),
+        ] = None,
+        out: Annotated[
+            Path | None,
+            typer.Option("--out", help="write the report files here (default: RESULTS_DIR)"),
+        ] = None,
+    ) -> None:
+        """Analyse a campaign's runs from their raw data and write the report."""
+        from benchctl.report.service import build_report, print_check, write_outputs
+        from benchctl.report.terminal import print_report
+
+        report, info = build_report(results_dir, jobs=jobs)
+        written = write_outputs(report, out)
+        print_report(report, sys.stdout)
+        for p in written:
+            print(f"wrote {p}")
+        if check:
+            failures = print_check(report, info, sys.stdout)
+            raise typer.Exit(EXIT_RUNS_FAILED if failures else EXIT_OK)

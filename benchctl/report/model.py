@@ -48,6 +48,8 @@ class RunReport:
     #: one line on whether re-decoding the raw bytes reproduced the stored samples
     raw_check: str = ""
     raw_matches: bool | None = None
+    #: remarks of the analysis (e.g. why a quantity is not observable)
+    notes: list[str] = field(default_factory=list)
     #: time-series excerpt: x = time in s, y = acceleration in g
     excerpt: Series | None = None
     #: amplitude spectral density: x = frequency in Hz, y = µg/√Hz
@@ -55,8 +57,8 @@ class RunReport:
     peaks_hz: list[float] = field(default_factory=list)
     #: Allan deviation: x = tau in s, y = µg, lo/hi = confidence interval in µg
     adev: Series | None = None
-    #: the fitted Allan-deviation model evaluated at adev.x, µg
-    adev_fit: np.ndarray | None = None
+    #: fitted Allan-deviation models evaluated at adev.x (label -> µg)
+    adev_fits: dict[str, np.ndarray] = field(default_factory=dict)
     fit_terms: list[FitTerm] = field(default_factory=list)
     #: analysis settings actually used (validated model dumped to a dict)
     analysis_settings: dict[str, Any] = field(default_factory=dict)

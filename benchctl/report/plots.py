@@ -142,10 +142,13 @@ def adev_svg(run: RunReport) -> str | None:
         if s.lo is not None and s.hi is not None:
             ax.fill_between(s.x, s.lo, s.hi, alpha=0.25, color="C0", label="confidence interval")
         ax.loglog(s.x, s.y, "o-", ms=2.5, lw=0.8, label="Allan deviation")
-        if run.adev_fit is not None:
-            terms = ", ".join(f"{t.name}={t.value:.3g} {t.unit}" for t in run.fit_terms
-                              if t.value is not None)
-            ax.loglog(s.x, run.adev_fit, "--", color="C3", lw=0.9, label=f"fit: {terms}")
+        for i, (label, curve) in enumerate(run.adev_fits.items()):
+            text = label
+            if i == 0 and run.fit_terms:
+                text += ": " + ", ".join(f"{t.name}={t.value:.3g} {t.unit}" for t in run.fit_terms
+                                         if t.value is not None)
+            ok = np.isfinite(curve) & (curve > 0)
+            ax.loglog(s.x[ok], curve[ok], "--", color=f"C{3 + i}", lw=0.9, label=text)
         ax.set_xlabel("τ [s]")
         ax.set_ylabel("σ(τ) [µg]")
         ax.set_title(f"run {run.run_id}: Allan deviation")

@@ -1,0 +1,124 @@
+"""The report's use of :mod:`benchctl.analysis`: one call per run, results as named metrics.
+
+Every number is computed by the analysis library (:func:`benchctl.analysis.analyze_run` for
+bench runs, :func:`benchctl.analysis.analyze_samples` for CSV recordings; pure, block-wise
+over large records). This module only names the results (metric names of
+:mod:`benchctl.report.metrics`, µg-based units) and keeps the arrays the plots need.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from benchctl.analysis import AnalysisSettings, RecordingAnalysis, RunAnalysis
+
+UG = 1e6  # g -> µg
+
+#: IEEE 952 term -> (metric name, unit of the metric; the analysis unit is the same in g).
+IEEE_TERMS: dict[str, tuple[str, str]] = {
+    "Q": ("quantization_noise", "µg·s"),
+    "N": ("velocity_random_walk", "µg/√Hz"),
+    "B": ("bias_instability", "µg"),
+    "K": ("acceleration_random_walk", "µg/√s"),
+    "R": ("rate_ramp", "µg/s"),
+}
+#: Bench polynomial coefficient attribute -> (metric name, unit).
+BENCH_TERMS: dict[str, tuple[str, str]] = {
+    "a1_g_s2": ("bench_a1", "µg·s²"),
+    "a2_g_s": ("bench_a2", "µg·s"),
+    "a3_g": ("bench_a3", "µg"),
+    "a4_g_per_s": ("bench_a4", "µg/s"),
+    "a5_g_per_s2": ("bench_a5", "µg/s²"),
+}
+
+
+@dataclass
+class Outcome:
+    """Named metrics and plot arrays of one analysed record (units in the names)."""
+
+    metrics: dict[str, float | int | None] = field(default_factory=dict)
+    peaks_hz: list[float] = field(default_factory=list)
+    psd_freq_hz: np.ndarray | None = None
+    asd_ug_rthz: np.ndarray | None = None
+    tau_s: np.ndarray | None = None
+    adev_ug: np.ndarray | None = None
+    adev_lo_ug: np.ndarray | None = None
+    adev_hi_ug: np.ndarray | None = None
+    adev_fits_ug: dict[str, np.ndarray] = field(default_factory=dict)
+    fit_terms: list[tuple[str, float | None, str]] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def settings_from(section: dict[str, Any] | None) -> AnalysisSettings:
+    """The analysis room's settings model for a campaign's ``analysis:`` mapping."""
+    return AnalysisSettings.model_validate(section or {})
+
+
+def _recording(rec: RecordingAnalysis, out: Outcome) -> None:
+    m = out.metrics
+    m["noise_density"] = rec.noise_density_ug_rthz
+    m["peak_count"] = int(rec.lines.freq_hz.size)
+    m["peak_spacing"] = rec.comb.spacing_hz if rec.comb.found else None
+    out.peaks_hz = [float(f) for f in np.sort(rec.lines.freq_hz)]
+    out.psd_freq_hz = rec.psd.freq_hz
+    out.asd_ug_rthz = rec.psd.asd_ug_rthz()
+    av = rec.allan
+    out.tau_s = av.tau_s
+    out.adev_ug = av.adev_g * UG
+    out.adev_lo_ug = av.ci_low_g * UG
+    out.adev_hi_ug = av.ci_high_g * UG
+    if av.adev_g.size and np.any(np.isfinite(av.adev_g)):
+        k = int(np.nanargmin(av.adev_g))
+        m["adev_min"] = float(av.adev_g[k]) * UG
+        m["tau_at_adev_min"] = float(av.tau_s[k])
+    if rec.fit is not None:
+        for name, term in rec.fit.terms.items():
+            metric, unit = IEEE_TERMS[name]
+            m[metric] = None if term.value is None else term.value * UG
+            if term.supported and term.value is not None:
+                out.fit_terms.append((name, term.value * UG, unit))
+            elif term.upper_bound is not None:
+                out.fit_terms.append((f"{name} ≤", term.upper_bound * UG, unit))
+        m["white_noise_density"] = rec.fit.white_density_one_sided_ug_rthz
+        model = rec.fit.model_avar_g2(av.tau_s)
+        out.adev_fits_ug["IEEE 952 fit"] = np.sqrt(model) * UG
+    if rec.bench_fit is not None:
+        for attr, (metric, _unit) in BENCH_TERMS.items():
+            m[metric] = getattr(rec.bench_fit, attr) * UG
+        out.adev_fits_ug["bench model a1..a5"] = rec.bench_fit.model_adev_g(av.tau_s) * UG
+    if rec.fit_error:
+        out.notes.append(f"noise fit: {rec.fit_error}")
+
+
+def from_run_analysis(ra: RunAnalysis) -> Outcome:
+    """Metrics of a bench run (see docs/report.md for the names)."""
+    out = Outcome()
+    m = out.metrics
+    m["frame_rate"] = ra.frame_rate_hz
+    m["payload_rate"] = ra.payload_bits_per_s
+    m["payload_rate_host"] = ra.payload_bits_per_s_host
+    m["repeats"] = ra.repeats.repeat_count
+    m["mean_repeats"] = ra.repeats.mean_repeats
+    m["update_rate"] = ra.effective_update_hz_mode
+    m["update_rate_mean"] = ra.effective_update_hz_mean
+    est = ra.update_rate
+    m["update_rate_fit"] = est.update_rate_hz if est.observable else None
+    m["update_rate_fit_stderr"] = est.update_rate_stderr_hz if est.observable else None
+    if not est.observable:
+        out.notes.append(f"update-rate estimator: {est.reason}")
+    m["torn_reads"] = ra.torn.count
+    m["beat"] = ra.beat_hz
+    m["predicted_beat"] = ra.beat_predicted_hz
+    m["predicted_update_rate"] = ra.update_rate_predicted_hz
+    _recording(ra.recording, out)
+    return out
+
+
+def from_recording(rec: RecordingAnalysis) -> Outcome:
+    """Metrics of an external recording (noise metrics only)."""
+    out = Outcome()
+    _recording(rec, out)
+    return out

@@ -1,0 +1,98 @@
+"""The report use-case: results directory -> CampaignReport -> files (used by the CLI)."""
+
+from __future__ import annotations
+
+import platform
+from datetime import UTC, datetime
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import TextIO
+
+from benchctl import limits as limits_mod
+from benchctl import pipeline
+from benchctl.errors import ConfigError
+from benchctl.report import html, writers
+from benchctl.report.campaign_info import CampaignInfo, campaign_copy_for, load_campaign_info
+from benchctl.report.model import CampaignReport
+from benchctl.store import read_run
+
+REPORT_HTML = "report.html"
+REPORT_JSON = "report.json"
+SUMMARY_CSV = "summary.csv"
+
+
+def versions() -> dict[str, str]:
+    """Versions of everything that shapes the numbers (for report.json)."""
+    out = {"python": platform.python_version()}
+    for dist in ("benchctl", "numpy", "scipy", "h5py", "matplotlib", "pydantic"):
+        try:
+            out[dist] = version(dist)
+        except PackageNotFoundError:
+            out[dist] = "unknown"
+    return out
+
+
+def build_report(results_dir: Path | None, *, jobs: int | None = None) -> tuple[
+        CampaignReport, CampaignInfo]:
+    """Find, check and analyse every run of ``results_dir``; ConfigError (exit 2) on bad input.
+
+    Every run file is opened first (cheap: metadata and the last chunk of each dataset), so a
+    foreign or corrupt file stops the report with one line before any analysis starts.
+    """
+    folder = pipeline.resolve_results_dir(results_dir)
+    paths = pipeline.discover_run_files(folder)
+    if not paths:
+        raise ConfigError(f"{folder}: no run files (*.h5) found")
+    first = None
+    for p in paths:
+        data = read_run(p)  # raises ConfigError with file name and reason
+        first = first or data
+    assert first is not None
+    info = load_campaign_info(campaign_copy_for(folder), first.campaign_yaml, str(paths[0]))
+    settings = info.settings.model_dump(mode="json")
+    runs = pipeline.analyse_files(paths, jobs=jobs, settings_override=settings)
+    report = CampaignReport(
+        results_dir=str(folder),
+        campaign_name=first.spec.campaign,
+        runs=runs,
+        analysis_settings=settings,
+        versions=versions(),
+        generated_utc=datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        campaign_path=info.source,
+    )
+    return report, info
+
+
+def write_outputs(report: CampaignReport, out: Path | None = None) -> list[Path]:
+    """Write report.html, report.json and summary.csv into ``out`` (default: results dir)."""
+    folder = Path(report.results_dir) if out is None else Path(out)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"{folder}: cannot create output directory ({exc.strerror})") from None
+    return [
+        html.write_html(report, folder / REPORT_HTML),
+        writers.write_json(report, folder / REPORT_JSON),
+        writers.write_csv(report, folder / SUMMARY_CSV),
+    ]
+
+
+def check_limits(report: CampaignReport, info: CampaignInfo) -> list[str]:
+    """Failure lines of ``--check``: each failed limit, and each run that was not analysed."""
+    lines = [f.line() for f in limits_mod.check(report.runs, info.limits)]
+    lines += [f"run {r.index} {r.run_id}: {r.status}: {r.error}" for r in report.bad_runs]
+    return lines
+
+
+def print_check(report: CampaignReport, info: CampaignInfo, stream: TextIO) -> list[str]:
+    """Print the ``--check`` verdict; returns the failure lines (empty: all passed)."""
+    lines = check_limits(report, info)
+    for line in lines:
+        print(f"LIMIT FAIL {line}", file=stream)
+    n = len(info.limits)
+    if lines:
+        print(f"check: FAILED ({len(lines)} failures, {n} limits, {len(report.runs)} runs)",
+              file=stream)
+    else:
+        print(f"check: passed ({n} limits x {len(report.good_runs)} runs)", file=stream)
+    return lines
