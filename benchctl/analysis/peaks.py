@@ -7,9 +7,12 @@ two bins) are ignored.
 
 Comb spacing: all pairwise differences ``f_j - f_i`` of the lines are histogrammed (bins of two
 PSD resolutions); its local maxima holding ≥ 25 % of the largest count are the candidate
-spacings (a comb ``f0 + k Δ`` gives counts at Δ, 2Δ, …; never at Δ/2). Each candidate Δ is
-scored by how many lines fall into at most ``max_families`` (4) phase clusters of
-``frac(f_i / Δ)`` (width ±max(0.02, 3 resolutions/Δ), ≥ 3 lines each): one *family* for the
+spacings (the 24 strongest; a comb ``f0 + k Δ`` gives counts at Δ, 2Δ, …; never at Δ/2).
+Each candidate Δ is scored by how many lines fall into at most ``max_families`` (4) phase
+clusters of
+``frac(f_i / Δ)`` (width ±w, w = max(0.02, 3 resolutions/Δ), ≥ 3 lines each; the score is
+the number of lines in them minus the n·2w·clusters a random pattern would put there): one
+*family* for the
 comb, others for its images (e.g. the mirror ``f_frame - k Δ``, intermodulation) whose offsets
 differ. Spurious lines and missing members only lower the score; 2Δ splits each family into two
 clusters and scores about half. The best-scoring candidate
@@ -121,6 +124,7 @@ def comb_spacing(
     min_members: int = 3,
     candidate_fraction: float = 0.25,
     max_families: int = 4,
+    max_candidates: int = 24,
 ) -> Comb:
     """Fundamental spacing of the equally spaced subset(s) of ``freq_hz`` (module docstring)."""
     f = np.sort(np.asarray(freq_hz, dtype=float))
@@ -145,6 +149,7 @@ def comb_spacing(
         (smooth[1:-1] >= smooth[:-2]) & (smooth[1:-1] >= smooth[2:]) & (smooth[1:-1] > 0)
     ) + 1
     loc = loc[smooth[loc] >= candidate_fraction * float(smooth.max())]
+    loc = np.sort(loc[np.argsort(smooth[loc])[::-1][:max_candidates]])
     # 2. score: lines explained by at most max_families phase clusters (comb + images)
     best: tuple[int, float, list[np.ndarray]] | None = None
     for j in loc:
@@ -158,8 +163,10 @@ def comb_spacing(
             if g.size >= min_members
         ]
         support = sum(g.size for g in groups)
-        if support >= min_members and (best is None or support > best[0] * 1.05):
-            best = (support, cand, groups)
+        # lines that a random phase pattern would put into the same clusters
+        excess = support - n * min(1.0, 2.0 * tol * max(1, len(groups)))
+        if support >= min_members and excess > 0 and (best is None or excess > best[0] * 1.05):
+            best = (excess, cand, groups)
     if best is None:
         return empty
     _, spacing, groups = best

@@ -1,7 +1,7 @@
 """Repeat counts: runs of identical consecutive samples and the bench's effective update rate.
 
 Definitions (samples are integer LSB; torn samples, see :mod:`benchctl.analysis.torn`, are
-replaced by their predecessor first so a torn spike does not split a run):
+replaced by the previous untorn sample first so a torn spike does not split a run):
 
 * *run*: a maximal sequence of identical consecutive samples. The first and the last run of a
   record are truncated by the record and are left out of the distribution.
@@ -27,51 +27,46 @@ from dataclasses import dataclass
 import numpy as np
 
 from benchctl.analysis._base import DEFAULT_CHUNK, Result, SampleSource
-from benchctl.analysis.torn import torn_mask
+from benchctl.analysis.torn import masked_window, repair
 from benchctl.timing import PAYLOAD_BITS_PER_FRAME
 
 
-def _clean_block(block: np.ndarray) -> np.ndarray:
-    """int64 copy of ``block`` with torn samples replaced by their predecessor."""
-    v = np.asarray(block).astype(np.int64)
-    if v.size >= 3:
-        for i in np.flatnonzero(torn_mask(v)):  # torn samples are rare (≲ 1 %)
-            v[i] = v[i - 1]
-    return v
-
-
 def change_indices(
-    source: SampleSource, chunk: int = DEFAULT_CHUNK, stride: int = 1
-) -> tuple[np.ndarray, int]:
-    """Indices of the first sample of every run after the first (every ``stride``-th change).
+    source: SampleSource, chunk: int = DEFAULT_CHUNK, max_keep: int | None = None
+) -> tuple[np.ndarray, int, tuple[np.ndarray, np.ndarray]]:
+    """Change indices (first sample of every run after the first) and the run-length histogram.
 
-    Returns ``(indices int64, total number of changes)``. Torn samples are repaired first.
+    Returns ``(indices, total changes, (lengths, counts))``. ``indices`` holds every change, or
+    every s-th one (s = ⌈len/max_keep⌉) when ``max_keep`` is given and the record is long; the
+    histogram always counts every complete run. Torn samples are repaired first.
     """
     n = len(source)
+    stride = 1 if max_keep is None or n <= max_keep else -(-n // max_keep)
     out: list[np.ndarray] = []
+    hist: dict[int, int] = {}
     total = 0
+    last: int | None = None
     for a in range(0, n, chunk):
-        lo = max(0, a - 2)
+        lo = max(0, a - 64)
         end = min(a + chunk, n)
-        block = _clean_block(np.asarray(source[lo : min(n, end + 1)]))
+        raw, mask = masked_window(source, lo, end)
+        block = repair(raw, mask)
         j0 = max(a, 1)
         cur = block[j0 - lo : end - lo]
         prev = block[j0 - 1 - lo : end - 1 - lo]
         ch = np.flatnonzero(cur != prev) + j0
-        if stride > 1:
-            ch = ch[(np.arange(total, total + ch.size) % stride) == 0]
-        out.append(ch)
-        total += int(np.count_nonzero(cur != prev))
-    return (np.concatenate(out) if out else np.zeros(0, dtype=np.int64)), total
-
-
-def run_length_histogram(changes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(lengths, counts)`` of the complete runs between consecutive change indices."""
-    if changes.size < 2:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    lengths = np.diff(changes)
-    values, counts = np.unique(lengths, return_counts=True)
-    return values.astype(np.int64), counts.astype(np.int64)
+        if ch.size:
+            lengths = np.diff(ch) if last is None else np.diff(np.concatenate(([last], ch)))
+            vals, cnts = np.unique(lengths, return_counts=True)
+            for v, c in zip(vals.tolist(), cnts.tolist(), strict=True):
+                hist[v] = hist.get(v, 0) + c
+            last = int(ch[-1])
+        out.append(ch[(np.arange(total, total + ch.size) % stride) == 0] if stride > 1 else ch)
+        total += ch.size
+    keys = np.array(sorted(hist), dtype=np.int64)
+    counts = np.array([hist[k] for k in keys.tolist()], dtype=np.int64)
+    idx = np.concatenate(out) if out else np.zeros(0, dtype=np.int64)
+    return idx, total, (keys, counts)
 
 
 @dataclass(frozen=True)
@@ -93,9 +88,10 @@ class RepeatStats(Result):
     mean_run_length: float | None
 
 
-def repeat_stats_from_changes(changes: np.ndarray, n_samples: int) -> RepeatStats:
-    """:class:`RepeatStats` from the change indices of a record of ``n_samples``."""
-    lengths, counts = run_length_histogram(changes)
+def repeat_stats_from_histogram(
+    lengths: np.ndarray, counts: np.ndarray, n_samples: int
+) -> RepeatStats:
+    """:class:`RepeatStats` from a run-length histogram of a record of ``n_samples``."""
     if lengths.size == 0:
         return RepeatStats(n_samples, 0, lengths, counts, None, None, None, None)
     mode = int(lengths[int(np.argmax(counts))])  # argmax takes the first (shorter) on ties
@@ -117,8 +113,8 @@ def repeat_stats_from_changes(changes: np.ndarray, n_samples: int) -> RepeatStat
 
 def repeat_stats(source: SampleSource, chunk: int = DEFAULT_CHUNK) -> RepeatStats:
     """Run-length statistics of integer LSB samples (definitions in the module docstring)."""
-    changes, _ = change_indices(source, chunk)
-    return repeat_stats_from_changes(changes, len(source))
+    _, _, (lengths, counts) = change_indices(source, chunk, max_keep=1)
+    return repeat_stats_from_histogram(lengths, counts, len(source))
 
 
 def mcu_payload_bits_per_s(frames: int, ticks: int, tick_hz: float) -> float:

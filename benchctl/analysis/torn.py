@@ -1,15 +1,20 @@
 """Torn-read detector: samples whose low and high bytes come from different sensor updates.
 
 In ``pair`` read mode DATAx0 (low byte) and DATAx1 (high byte) are read in two SPI transactions;
-an update landing between them yields ``hi(new) | lo(old)`` (or the reverse), a spike of about
-±256 LSB when the value crosses a byte boundary (y near 0 g crosses 0x00/0xFF all the time).
+an update landing between them yields ``hi(new) | lo(old)``: when old and new lie on both sides
+of a byte boundary (y near 0 g crosses 0x00/0xFF all the time) the sample jumps by ≈ ±256 LSB.
 
-Rule (samples as 16-bit two's complement LSB; ``a, b, c`` = previous, this, next sample):
-``b`` is torn when it differs from both neighbours by 128…384 LSB in magnitude and its bytes
-are a mix of the neighbours': ``lo(b) = lo(a) and hi(b) = hi(c)`` or
-``lo(b) = lo(c) and hi(b) = hi(a)``.
-The first and last samples are never classified. Rates: per frame = count / n_samples, per
-second = count · frame_rate / n_samples.
+Rule (static records, samples in LSB): a sample is *torn* when it differs from the median of the
+31 samples centred on it by 128…384 LSB. Only samples that differ from a neighbour by ≥ 128 LSB
+are examined (cheap for 10⁸ samples). The median, not the neighbours, is the reference because
+torn reads come in bursts (at read/update rate ratios near 1 the read instant drifts slowly
+through the update edge, so several consecutive frames straddle it) and, when reads are slower
+than updates, the neighbours belong to other updates. A torn sample's bytes are a mix of two
+updates' bytes; its low byte is the older update's when the low byte is read first.
+
+Rates: per frame = count / n_samples; per second = count × frame rate / n_samples.
+Repair (used before run counting and, by default, before PSD/Allan): a torn sample is replaced
+by the previous untorn sample.
 """
 
 from __future__ import annotations
@@ -21,26 +26,80 @@ import numpy as np
 from benchctl.analysis._base import DEFAULT_CHUNK, Result, SampleSource
 
 MAX_INDICES = 10_000
+HALF_WINDOW = 15  # median over 2·15 + 1 = 31 samples
+JUMP_MIN_LSB = 128
+JUMP_MAX_LSB = 384
 
 
 def torn_mask(samples: np.ndarray) -> np.ndarray:
-    """Boolean mask (same length) of torn samples in an int LSB array (rule in module doc)."""
-    s = np.asarray(samples)
-    out = np.zeros(s.size, dtype=bool)
-    if s.size < 3:
+    """Boolean mask of torn samples in an integer LSB array (rule in the module docstring)."""
+    v = np.asarray(samples).astype(np.int64)
+    out = np.zeros(v.size, dtype=bool)
+    if v.size < 3:
         return out
-    v = s.astype(np.int64)
-    u = (v & 0xFFFF).astype(np.uint16)
-    a, b, c = v[:-2], v[1:-1], v[2:]
-    ua, ub, uc = u[:-2], u[1:-1], u[2:]
-    dab = np.abs(b - a)
-    dcb = np.abs(b - c)
-    big = (dab >= 128) & (dab <= 384) & (dcb >= 128) & (dcb <= 384)
-    lo_a, lo_b, lo_c = ua & 0xFF, ub & 0xFF, uc & 0xFF
-    hi_a, hi_b, hi_c = ua >> 8, ub >> 8, uc >> 8
-    mix = ((lo_b == lo_a) & (hi_b == hi_c)) | ((lo_b == lo_c) & (hi_b == hi_a))
-    out[1:-1] = big & mix
+    d = np.abs(np.diff(v)) >= JUMP_MIN_LSB
+    cand = np.flatnonzero(np.concatenate(([False], d)) | np.concatenate((d, [False])))
+    if cand.size == 0:
+        return out
+    win = np.clip(cand[:, None] + np.arange(-HALF_WINDOW, HALF_WINDOW + 1), 0, v.size - 1)
+    dev = np.abs(v[cand] - np.median(v[win], axis=1))
+    out[cand[(dev >= JUMP_MIN_LSB) & (dev <= JUMP_MAX_LSB)]] = True
     return out
+
+
+def repair(samples: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """int64 copy with every torn sample replaced by the previous untorn one (forward fill)."""
+    v = np.asarray(samples).astype(np.int64)
+    if not mask.any():
+        return v
+    idx = np.where(mask, 0, np.arange(v.size))
+    np.maximum.accumulate(idx, out=idx)
+    out = v[idx]
+    if mask[0]:  # leading torn samples: use the first untorn one
+        first = int(np.argmin(mask))
+        out[: first] = v[first]
+    return out
+
+
+def masked_window(source: SampleSource, start: int, stop: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(samples, torn mask)`` of ``source[start:stop]`` classified with full context."""
+    n = len(source)
+    lo = max(0, start - HALF_WINDOW)
+    hi = min(n, stop + HALF_WINDOW)
+    block = np.asarray(source[lo:hi])
+    mask = torn_mask(block)
+    a = start - lo
+    return block[a : a + (stop - start)], mask[a : a + (stop - start)]
+
+
+class RepairedSource:
+    """Sliceable view of an LSB source with torn samples repaired (see :func:`repair`)."""
+
+    def __init__(self, source: SampleSource) -> None:
+        self._src = source
+
+    def __len__(self) -> int:
+        return len(self._src)
+
+    def __getitem__(self, key: slice) -> np.ndarray:
+        start, stop, _ = key.indices(len(self._src))
+        lo = max(0, start - 64)
+        block, mask = masked_window(self._src, lo, stop)
+        return repair(block, mask)[start - lo :]
+
+
+class TornEventSource:
+    """Sliceable 0/1 float series marking torn samples of an LSB source (for Welch)."""
+
+    def __init__(self, source: SampleSource) -> None:
+        self._src = source
+
+    def __len__(self) -> int:
+        return len(self._src)
+
+    def __getitem__(self, key: slice) -> np.ndarray:
+        start, stop, _ = key.indices(len(self._src))
+        return masked_window(self._src, start, stop)[1].astype(np.float64)
 
 
 @dataclass(frozen=True)
@@ -63,13 +122,9 @@ def detect_torn(
     idx: list[np.ndarray] = []
     kept = 0
     for a in range(0, n, chunk):
-        lo = max(0, a - 1)
-        hi = min(n, a + chunk + 1)
-        block = np.asarray(source[lo:hi])
-        mask = torn_mask(block)
-        # classify only samples a … a+chunk-1 (interior of this window)
-        sel = np.flatnonzero(mask) + lo
-        sel = sel[(sel >= a) & (sel < min(a + chunk, n))]
+        b = min(a + chunk, n)
+        _, mask = masked_window(source, a, b)
+        sel = np.flatnonzero(mask) + a
         count += sel.size
         if kept < MAX_INDICES and sel.size:
             take = sel[: MAX_INDICES - kept]

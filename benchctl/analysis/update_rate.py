@@ -8,7 +8,7 @@ integers, which the method tolerates (tested with 30–40 % equal consecutive up
 
 Method:
 1. P₀ = mean run length of the dominant single-update cluster (:mod:`repeats`).
-2. Phase coherence: fold the first ≈256 updates' change indices at trial periods
+2. Phase coherence: fold the first ≈256 updates' change indices (≥ 64 changes) at trial periods
    P₀·(1 ± 3 %) and take the period maximising the Rayleigh statistic |Σ exp(2πi c_j / P)| / n.
 3. Phase-connected least squares: assign k_j = round((c_j - c_0)/P), fit c_j = φ + P k_j,
    reject |residual - median| > 0.75 frame (torn fragments), refit; repeat on spans growing ×4
@@ -99,12 +99,13 @@ def estimate_update_rate(
         return UpdateRateEstimate(False, reason, None, None, None, None, None, n, 0)
     c = changes.astype(np.float64) - float(changes[0])
     # 2. Rayleigh fold on the first ~256 updates
-    head = c[c <= 256.0 * p0_frames]
+    n_head = max(64, int(np.count_nonzero(c <= 256.0 * p0_frames)))
+    head = c[:n_head]
     trial = p0_frames * (1.0 + np.linspace(-0.03, 0.03, 1201))
     r = _rayleigh(head, trial)
     period = float(trial[int(np.argmax(r))])
     # 3. phase-connected LS on growing spans
-    span = 256.0 * period
+    span = max(float(head[-1]), 16.0 * period)
     while True:
         sel = c[c <= span]
         _, period, stderr, keep = _fit(sel, period)

@@ -1,0 +1,81 @@
+"""``AnalysisSettings``: the campaign's ``analysis:`` section (pydantic, documented defaults)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+TermName = Literal["Q", "N", "B", "K", "R"]
+
+
+class AnalysisSettings(BaseModel):
+    """Every knob of the analysis pipeline. Frequencies in Hz, times in s."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    # PSD
+    nperseg: int = Field(16384, ge=16, description="Welch segment length, samples (Hann window)")
+    overlap: float = Field(0.5, ge=0.0, lt=1.0, description="Welch segment overlap, fraction")
+    density_band_hz: tuple[float, float] | None = Field(
+        None, description="noise-density band (low, high), Hz; default: density_band_fraction"
+    )
+    density_band_fraction: tuple[float, float] = Field(
+        (0.02, 0.4),
+        description="default band as fractions of the signal Nyquist "
+        "(min(frame rate, update rate)/2)",
+    )
+    # lines and combs
+    peak_prominence_db: float = Field(
+        10.0, gt=0, description="line threshold above the running-median floor, dB"
+    )
+    peak_median_window_bins: int = Field(
+        101, ge=3, description="running-median window of the noise floor, PSD bins"
+    )
+    max_lines: int = Field(500, ge=3, description="strongest lines kept for the comb search")
+    comb_min_spacing_hz: float | None = Field(
+        None, gt=0, description="shortest comb spacing searched, Hz (default 3 PSD bins)"
+    )
+    comb_max_spacing_hz: float | None = Field(
+        None, gt=0, description="longest comb spacing searched, Hz (default line span / 2)"
+    )
+    torn_comb_min_events: int = Field(
+        20, ge=3, description="torn reads needed before the torn-event spectrum is searched"
+    )
+    repair_torn: bool = Field(
+        True, description="replace torn reads by the previous sample before PSD and Allan (runs)"
+    )
+    # Allan
+    tau_grid: Literal["octave", "decade", "dense"] = Field("octave", description="τ grid kind")
+    tau_per_decade: int = Field(10, ge=1, le=100, description="τ per decade for the dense grid")
+    tau_cap_fraction: float = Field(
+        0.25, gt=0, le=0.5, description="largest τ as a fraction of the record (N/4)"
+    )
+    confidence: float = Field(0.683, gt=0, lt=1, description="two-sided CI level of ADEV bounds")
+    # fits
+    fit_terms: tuple[TermName, ...] = Field(
+        ("Q", "N", "B", "K", "R"), description="IEEE 952 terms fitted"
+    )
+    fit_min_updates: float = Field(
+        4.0, ge=0, description="exclude τ below this many update periods when reads oversample"
+    )
+    fit_min_tau_s: float | None = Field(None, gt=0, description="extra lower τ limit, s")
+    fit_max_tau_s: float | None = Field(None, gt=0, description="upper τ limit, s")
+    # engineering
+    chunk_samples: int = Field(
+        1 << 22, ge=1024, description="block size for chunked sources, samples"
+    )
+    allan_backend: Literal["auto", "numba", "numpy"] = Field(
+        "auto", description="OADEV kernel (auto: numba when installed)"
+    )
+
+    @model_validator(mode="after")
+    def _bands(self) -> AnalysisSettings:
+        lo, hi = self.density_band_fraction
+        if not 0 <= lo < hi <= 1:
+            raise ValueError("density_band_fraction must be 0 <= low < high <= 1")
+        if self.density_band_hz is not None and not 0 <= self.density_band_hz[0] < (
+            self.density_band_hz[1]
+        ):
+            raise ValueError("density_band_hz must be (low, high) with 0 <= low < high")
+        return self
