@@ -100,6 +100,8 @@ class SimDevice:
 
     def advance(self, t: float) -> None:
         """Commit everything the device does up to time ``t`` (s)."""
+        if t <= self._t_done:
+            return  # already committed (new output is always scheduled after its cause)
         while True:
             te = self._next_event()
             if te > t:
@@ -210,7 +212,7 @@ class SimDevice:
             rem = INF if n is None else 3 * n - seg.pos
             if acc + rem >= k:
                 b = seg.pos + k - acc - 1
-                return min(t_evt, float(seg.engine.byte_arrival(b, b + 1)[0]))
+                return min(t_evt, seg.engine.arrival_of(b))
             return min(t_evt, seg.end_time())
         return min(t_evt, t_last)
 

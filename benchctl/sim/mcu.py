@@ -85,11 +85,16 @@ class FrameBlock:
 class StreamEngine:
     """Frames of one stream: sensor samples at the latch instants, bytes at wire times."""
 
+    #: Frames generated per block when the wire asks for fewer.
+    AHEAD_FRAMES = 4096
+
     def __init__(self, sensor: Adxl346Model, axis: str, ft: FrameTiming, ts: float) -> None:
         self.sensor = sensor
         self.axis = axis
         self.ft = ft
         self.ts = ts
+        self._cache = np.zeros(0, dtype=np.uint8)
+        self._ck0 = self._ck1 = 0
 
     def byte0_time(self, k: np.ndarray | int) -> np.ndarray | float:
         """Start time of frame k's first byte (s)."""
@@ -109,19 +114,27 @@ class StreamEngine:
             + self.ft.byte_wire_s
         )
 
+    def arrival_of(self, b: int) -> float:
+        """Arrival time (s) of stream byte b; equals ``byte_arrival(b, b + 1)[0]``."""
+        k, j = divmod(b, 3)
+        return float(
+            self.ts + self.ft.spi_read_s + np.float64(k) * self.ft.period_s
+            + np.float64(j) * self.ft.byte_step_s + self.ft.byte_wire_s
+        )
+
     def bytes_until(self, t: float) -> int:
         """Number of stream bytes whose arrival time is <= t (unbounded stream)."""
         base = self.ts + self.ft.spi_read_s + self.ft.byte_wire_s
         if t < base:
             return 0
-        k = int(np.floor((t - base) / self.ft.period_s))
+        k = int((t - base) // self.ft.period_s)
         n = 3 * k
         rem = t - base - k * self.ft.period_s
-        n += min(3, int(np.floor(rem / self.ft.byte_step_s + 1e-12)) + 1)
+        n += min(3, int(rem // self.ft.byte_step_s) + 1)
         # guard against floating point at exact boundaries
-        while n > 0 and float(self.byte_arrival(n - 1, n)[0]) > t:
+        while n > 0 and self.arrival_of(n - 1) > t:
             n -= 1
-        while float(self.byte_arrival(n, n + 1)[0]) <= t:
+        while self.arrival_of(n) <= t:
             n += 1
         return n
 
@@ -139,12 +152,18 @@ class StreamEngine:
         return FrameBlock(data, t_lo, n_lo, n_hi)
 
     def stream_bytes(self, b0: int, b1: int) -> np.ndarray:
-        """Stream bytes b0..b1-1 (uint8)."""
+        """Stream bytes b0..b1-1 (uint8). Small requests are served from a block of frames
+        generated ahead (the sensor cannot change during a stream), so byte-wise reads of a
+        stream stay cheap."""
         if b1 <= b0:
             return np.zeros(0, dtype=np.uint8)
         k0, k1 = b0 // 3, (b1 + 2) // 3
-        flat = self.frames(k0, k1).data.reshape(-1)
-        return flat[b0 - 3 * k0 : b1 - 3 * k0]
+        if not (self._ck0 <= k0 and k1 <= self._ck1):
+            k_end = max(k1, k0 + self.AHEAD_FRAMES)
+            self._cache = self.frames(k0, k_end).data.reshape(-1)
+            self._ck0, self._ck1 = k0, k_end
+        off = 3 * self._ck0
+        return self._cache[b0 - off : b1 - off]
 
     def frames_started_by(self, t: float) -> int:
         """Number of frames whose SPI read has started at or before t (s)."""

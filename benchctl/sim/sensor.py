@@ -79,6 +79,24 @@ class _AxisSeries:
             self._blocks.pop(self._next - 3, None)
         return self._gen_next()
 
+    def values_range(self, n0: int, n1: int) -> np.ndarray:
+        """Acceleration (g) at update indices n0..n1-1 (contiguous, n0 >= 0)."""
+        out = np.empty(max(n1 - n0, 0))
+        if n1 <= n0:
+            return out
+        b0, b1 = n0 // self.block, (n1 - 1) // self.block
+        for b in list(self._blocks):
+            if b < b0 - 1:
+                del self._blocks[b]
+        pos = 0
+        for b in range(b0, b1 + 1):
+            blk = self._get_block(b)
+            lo = max(n0 - b * self.block, 0)
+            hi = min(n1 - b * self.block, self.block)
+            out[pos : pos + hi - lo] = blk[lo:hi]
+            pos += hi - lo
+        return out
+
     def values(self, n: np.ndarray) -> np.ndarray:
         """Acceleration (g) at update indices ``n`` (int64, >= 0, any order)."""
         if n.size == 0:
@@ -126,6 +144,8 @@ class Adxl346Model:
         self.epoch: Epoch | None = None
         self.held = bytearray(6)  # DATAX0..DATAZ1 while no epoch value is available
         self._valid_from = 0  # first update index of the epoch that is not "held"
+        self._table_key: tuple[str, int, int] | None = None  # cache of words() per call
+        self._table = np.zeros(0, dtype=np.int64)
         self.power_on_reset()
 
     # --- register file -------------------------------------------------------------------
@@ -244,15 +264,25 @@ class Adxl346Model:
         """16-bit register words (uint16 as int64) at update indices ``n`` (>= 0)."""
         ep = self.epoch
         assert ep is not None
-        g = ep.series[axis].values(n)
+        return self._to_words(axis, ep.series[axis].values(n))
+
+    def words_range(self, axis: str, n0: int, n1: int) -> np.ndarray:
+        """Like :meth:`words` for the contiguous update indices n0..n1-1."""
+        ep = self.epoch
+        assert ep is not None
+        return self._to_words(axis, ep.series[axis].values_range(n0, n1))
+
+    def _to_words(self, axis: str, g: np.ndarray) -> np.ndarray:
         lsb = ax.lsb_per_g(self.range_g, self.full_res)
-        counts = g * lsb * (1.0 + self.cfg.sensitivity_error.get(axis))
-        ofs = np.int8(np.uint8(self.regs[_OFS_REG[axis]]).view(np.int8))
-        counts = counts + float(ofs) * OFS_FULL_RES_LSB * lsb / ax.FULL_RES_LSB_PER_G
-        counts = counts + self.cfg.offset_lsb.get(axis)
-        word = np.floor(counts + 0.5).astype(np.int64)
+        scale = lsb * (1.0 + self.cfg.sensitivity_error.get(axis))
+        ofs = int(np.uint8(self.regs[_OFS_REG[axis]]).view(np.int8))
+        const = ofs * OFS_FULL_RES_LSB * lsb / ax.FULL_RES_LSB_PER_G + self.cfg.offset_lsb.get(axis)
+        counts = g * scale
+        counts += const + 0.5  # round half up
+        np.floor(counts, out=counts)
+        word = counts.astype(np.int64)
         bits = ax.resolution_bits(self.range_g, self.full_res)
-        word = np.clip(word, -(1 << (bits - 1)), (1 << (bits - 1)) - 1)
+        np.clip(word, -(1 << (bits - 1)), (1 << (bits - 1)) - 1, out=word)
         if ax.lsb_forced_zero(ax.RATE_CODES[self.rate_code], self.range_g, self.full_res):
             word &= ~np.int64(1)
         if self.justify:
@@ -283,15 +313,34 @@ class Adxl346Model:
             return lo, hi, m, m.copy()
         n_lo = ep.index_at(t_lo)
         n_hi = ep.index_at(t_hi)
-        n_lo = np.where(n_lo < self._valid_from, -1, n_lo)
-        n_hi = np.where(n_hi < self._valid_from, -1, n_hi)
-        lo = self._bytes_at(axis, n_lo, 0, self.held[2 * i])
-        hi = self._bytes_at(axis, n_hi, 8, self.held[2 * i + 1])
+        if self._valid_from > 0:
+            n_lo = np.where(n_lo < self._valid_from, -1, n_lo)
+            n_hi = np.where(n_hi < self._valid_from, -1, n_hi)
+        # one word per update in the span (not per frame): frames oversample updates;
+        # the table is shared by the DATAx0 and DATAx1 lookups of this call only
+        self._table_key = None
+        n_max = int(max(n_lo.max(initial=-1), n_hi.max(initial=-1)))
+        n_min = int(min(n_lo.min(initial=n_max), n_hi.min(initial=n_max)))
+        if n_min < 0 <= n_max:  # some frames still see the held (pre-epoch) value
+            n_min = int(min(n_lo[n_lo >= 0].min(initial=n_max), n_hi[n_hi >= 0].min(initial=n_max)))
+        lo = self._bytes_at(axis, n_lo, 0, self.held[2 * i], n_min, n_max)
+        hi = self._bytes_at(axis, n_hi, 8, self.held[2 * i + 1], n_min, n_max)
         return lo, hi, n_lo, n_hi
 
-    def _bytes_at(self, axis: str, n: np.ndarray, shift: int, held: int) -> np.ndarray:
+    def _bytes_at(
+        self, axis: str, n: np.ndarray, shift: int, held: int, n_min: int, n_max: int
+    ) -> np.ndarray:
+        if n_max < 0:
+            return np.full(len(n), held, dtype=np.uint8)
+        base = max(n_min, 0)
+        key = (axis, base, n_max)
+        if self._table_key != key:
+            self._table = self.words_range(axis, base, n_max + 1)
+            self._table_key = key
+        table = ((self._table >> shift) & 0xFF).astype(np.uint8)
+        if n.size and n.min() >= 0:
+            return table[n - base]
         out = np.full(len(n), held, dtype=np.uint8)
         ok = n >= 0
-        if ok.any():
-            out[ok] = ((self.words(axis, n[ok]) >> shift) & 0xFF).astype(np.uint8)
+        out[ok] = table[n[ok] - base]
         return out
