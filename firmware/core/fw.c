@@ -67,6 +67,7 @@ static uint64_t now(fw_t *fw) { return fw->port->ticks(fw->port->ctx); }
 static void apply_sensor(fw_t *fw)
 {
     adxl_apply(&fw->adxl, fw->rate_code, fw_data_format(fw->range_code, fw->full_res));
+    fw->measure_tick = now(fw);
 }
 
 static void set_defaults(fw_t *fw)
@@ -346,7 +347,9 @@ static int cmd_reg_write(fw_t *fw, const tok_t *a, const tok_t *b)
     if (v.whole > 0xFF) return reply_err(fw, 102, "value not allowed (0x00..0xFF)");
     uint8_t old = r.whole == ADXL_REG_POWER_CTL ? adxl_read_reg(&fw->adxl, ADXL_REG_POWER_CTL) : 0;
     adxl_write_reg(&fw->adxl, (uint8_t)r.whole, (uint8_t)v.whole);
+    uint8_t was_pending = fw->adxl.discard_pending;
     adxl_note_write(&fw->adxl, (uint8_t)r.whole, old, (uint8_t)v.whole);
+    if (fw->adxl.discard_pending && !was_pending) fw->measure_tick = now(fw);
     reply_ok(fw);
     return 1;
 }
@@ -367,9 +370,24 @@ static int cmd_stream(fw_t *fw, const tok_t *a)
     fw->stream_error = 0;
     fw->t0 = fw->t_next = 0;
     fw->state = FW_STREAM_SETTLE;
-    /* the first sample after Measure: wait for it (1.1 ms + 2 sample periods at most) */
-    fw->settle_deadline = now(fw) + fw->port->tick_hz / 900u +
-                          2u * fw_odr_period_ticks(fw->rate_code, fw->port->tick_hz);
+    /* The first sample after Measure is discarded: the stream starts with the second one.
+     * Sample k arrives 1.1 ms + (k+1) periods P after Measure; the sensor clock is assumed
+     * nominal or up to 10 % slow (P..10P/9). So at 1.1 ms + 1.5 P sample 0 is there and
+     * sample 1 is not; after 1.1 ms + 20P/9 sample 1 is surely there. */
+    uint64_t period = fw_odr_period_ticks(fw->rate_code, fw->port->tick_hz);
+    uint64_t wake = fw->measure_tick + fw->port->tick_hz / 909u; /* 1.1 ms */
+    uint64_t t = now(fw);
+    if (!fw->adxl.discard_pending || t >= wake + period * 20u / 9u) {
+        fw->adxl.discard_pending = 0;
+        fw->settle_phase = 3; /* start at once */
+        fw->settle_deadline = t;
+    } else if (t >= wake + 2u * period) {
+        fw->settle_phase = 2; /* sample 0 or 1 in the registers: wait until 1 surely is */
+        fw->settle_deadline = wake + period * 20u / 9u;
+    } else {
+        fw->settle_phase = 0; /* discard sample 0 at 1.1 ms + 1.5 P, then wait for DATA_READY */
+        fw->settle_deadline = wake + period * 3u / 2u;
+    }
     return 1;
 }
 
@@ -558,16 +576,27 @@ static void stream_settle(fw_t *fw)
         stream_finish(fw);
         return;
     }
-    if (!fw->adxl.discard_pending) {
-        stream_start(fw);
+    /* each settle step polls INT_SOURCE over SPI (this is also what makes time pass on the
+     * SIL's virtual clock while the firmware waits) */
+    uint8_t src = fw->settle_phase == 3 ? 0 : adxl_read_reg(&fw->adxl, ADXL_REG_INT_SOURCE);
+    uint64_t t = now(fw);
+    switch (fw->settle_phase) {
+    case 0: /* until sample 0 is surely in the registers, then read and drop it */
+        if (t < fw->settle_deadline) return;
+        read_sample(fw); /* also clears DATA_READY */
+        fw->settle_phase = 1;
+        fw->settle_deadline = t + fw_odr_period_ticks(fw->rate_code, fw->port->tick_hz) + 1u;
         return;
+    case 1: /* until DATA_READY: sample 1 (bounded: a sensor that never updates) */
+        if (t < fw->settle_deadline && !(src & ADXL_INT_DATA_READY)) return;
+        break;
+    case 2:
+        if (t < fw->settle_deadline) return;
+        break;
+    default: break;
     }
-    uint8_t src = adxl_read_reg(&fw->adxl, ADXL_REG_INT_SOURCE);
-    if ((src & ADXL_INT_DATA_READY) || now(fw) >= fw->settle_deadline) {
-        read_sample(fw); /* the first sample after Measure: discarded */
-        fw->adxl.discard_pending = 0;
-        stream_start(fw);
-    }
+    fw->adxl.discard_pending = 0;
+    stream_start(fw);
 }
 
 static void stream_frame(fw_t *fw)

@@ -62,6 +62,8 @@ typedef struct {
     uint32_t stream_sent;
     uint32_t ignored;
     uint64_t settle_deadline;
+    uint8_t settle_phase;   /**< 0: until sample 0 (dropped), 1: DATA_READY, 2: wait, 3: go */
+    uint64_t measure_tick;  /**< when the sensor last entered Measure */
     uint64_t t0;
     uint64_t t_next;
     uint8_t sample[2];

@@ -488,6 +488,45 @@ static void test_streams(void)
     }
 }
 
+static void test_first_sample_discard(void)
+{
+    /* loud x noise so consecutive samples differ */
+    tb_t *tb = tb_new();
+    tb->vb.sensor.density_ug[0] = 20000;
+    tb->n = 0;
+    tb_send(tb, "ODR 3200\nSTREAM 3\n", 19);
+    tb_run(tb);
+    /* "OK 3200\r\n" + "OK STREAM 3\r\n" = 9 + 13 bytes, then frames */
+    CHECK_EQ(tb->out[22], 0xCC);
+    uint16_t first = (uint16_t)(tb->out[23] | (tb->out[24] << 8));
+    uint16_t w0 = fake_adxl_word(&tb->vb.sensor, 0, 0), w1 = fake_adxl_word(&tb->vb.sensor, 1, 0);
+    CHECK(w0 != w1);
+    CHECK_EQ(first, w1); /* the stream starts with the second sample after Measure */
+    if (first != w1)
+        for (unsigned k = 0; k < 6; k++) printf("  word(%u) = %u\n", k, fake_adxl_word(&tb->vb.sensor, k, 0));
+    /* the stream waited for it: t0 >= 1.1 ms + 2 periods after Measure */
+    CHECK(tb->vb.fw.t0 - tb->vb.fw.measure_tick >= 1100 + 2 * 321);
+    free(tb);
+
+    /* long after Measure no wait: the first frame follows the OK STREAM line at once */
+    tb = tb_new();
+    tb_cmd(tb, "ODR 0.78");
+    vboard_idle_until(&tb->vb, tb->vb.now_ps + 1000000000000ULL); /* 1 s: sample 1 not yet there */
+    tb_cmd(tb, "STREAM 2");
+    /* sample 1 arrives 1.1 ms + 2 / (0.78125 Hz x 0.972) = 2.635 s after Measure */
+    CHECK(tb->vb.fw.t0 - tb->vb.fw.measure_tick >= 2634000);
+    CHECK(tb->vb.fw.t0 - tb->vb.fw.measure_tick < 2640000);
+    uint64_t before;
+    free(tb);
+    tb = tb_new();
+    tb_cmd(tb, "ODR 25");
+    vboard_idle_until(&tb->vb, tb->vb.now_ps + 1000000000000ULL); /* 1 s >> 1.1 ms + 2/25 Hz */
+    before = tb->vb.now_ps / 1000000u;
+    tb_cmd(tb, "STREAM 2");
+    CHECK(tb->vb.fw.t0 - before < 2000); /* only the OK STREAM line (1.3 ms) came first */
+    free(tb);
+}
+
 static void test_stop_busy_missing(void)
 {
     tb_t *tb = tb_new();
@@ -594,6 +633,7 @@ int main(void)
     test_fake_and_driver();
     test_protocol_basics();
     test_streams();
+    test_first_sample_discard();
     test_stop_busy_missing();
     test_baud_switch();
     test_garbage();
