@@ -88,7 +88,7 @@ def analyse_run(base: RunReport, run: RunData, decoded: DecodedRun,
     if pred is not None:  # the profile's prediction, not the analysis' assumption
         m["predicted_update_rate"] = pred.update_rate_hz
     nominal = adxl346.nominal_odr_hz(spec.odr_hz)
-    rate = m.get("update_rate_fit") or m.get("update_rate_mean")
+    rate = m.get("update_rate_fit") or m.get("update_rate")
     m["update_rate_error"] = None if rate is None else (float(rate) / nominal - 1.0) * 100.0
     n = min(EXCERPT_SAMPLES, decoded.samples.size)
     base.excerpt = Series(np.arange(n) / ra.frame_rate_hz,

@@ -102,8 +102,8 @@ def from_run_analysis(ra: RunAnalysis) -> Outcome:
     m["payload_rate_host"] = ra.payload_bits_per_s_host
     m["repeats"] = ra.repeats.repeat_count
     m["mean_repeats"] = ra.repeats.mean_repeats
-    m["update_rate"] = ra.effective_update_hz_mode
-    m["update_rate_mean"] = ra.effective_update_hz_mean
+    m["update_rate"] = ra.effective_update_hz_mean
+    m["update_rate_mode"] = ra.effective_update_hz_mode
     est = ra.update_rate
     m["update_rate_fit"] = est.update_rate_hz if est.observable else None
     m["update_rate_fit_stderr"] = est.update_rate_stderr_hz if est.observable else None

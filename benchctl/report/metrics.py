@@ -38,11 +38,11 @@ _DEFS: tuple[MetricDef, ...] = (
     MetricDef("repeats", "", "repeat count: most frequent number of frames carrying one update",
               integer=True),
     MetricDef("mean_repeats", "", "mean frames per update (runs within ±1 of the repeat count)"),
-    MetricDef("update_rate", "Hz", "actual update rate = payload_rate / (24 x repeats)"),
-    MetricDef("update_rate_mean", "Hz", "payload_rate / (24 x mean_repeats)"),
+    MetricDef("update_rate", "Hz", "actual update rate = payload_rate / (24 x mean_repeats)"),
+    MetricDef("update_rate_mode", "Hz", "payload_rate / (24 x repeats), the integer repeat count"),
     MetricDef("update_rate_fit", "Hz", "update rate fitted to the instants the value changes"),
     MetricDef("update_rate_fit_stderr", "Hz", "standard error of update_rate_fit"),
-    MetricDef("update_rate_error", "%", "update_rate_fit (else update_rate_mean) relative to the"
+    MetricDef("update_rate_error", "%", "update_rate_fit (else update_rate) relative to the"
               " nominal ODR"),
     MetricDef("predicted_update_rate", "Hz", "update rate the bench profile predicts"),
     MetricDef("predicted_frame_rate", "Hz", "frame rate the bench profile predicts"),

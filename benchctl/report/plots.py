@@ -222,13 +222,16 @@ def peaks_vs_baud_svg(runs: list[RunReport]) -> str | None:
             cx, cy = _beat_curve(prof, odr, spi, mode, pacing, lo - pad, hi + pad)
             color = f"C{i % 10}"
             ax.plot(cx, cy, "-", lw=0.8, color=color, label=f"predicted beat, ODR {odr:g} Hz")
-            mx = [timing.achieved_baud(m.settings["usart_baud"], prof.mcu.usart_clock_hz)
-                  for m in members if m.metrics.get("peak_spacing") is not None]
-            my = [m.metrics["peak_spacing"] for m in members
-                  if m.metrics.get("peak_spacing") is not None]
+            mx, my = [], []
+            for m in members:  # the PSD comb spacing, else the measured beat (torn events)
+                v = m.metrics.get("peak_spacing") or m.metrics.get("beat")
+                if v is not None:
+                    mx.append(timing.achieved_baud(m.settings["usart_baud"],
+                                                   prof.mcu.usart_clock_hz))
+                    my.append(v)
             if mx:
                 ax.plot(mx, my, "o", ms=4, color=color,
-                        label=f"measured peak spacing, ODR {odr:g} Hz")
+                        label=f"measured peak interval, ODR {odr:g} Hz")
         ax.set_xlabel("achieved USART baud [bit/s]")
         ax.set_ylabel("peak interval [Hz]")
         ax.set_title("PSD peak interval vs achieved baud")

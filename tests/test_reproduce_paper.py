@@ -1,0 +1,61 @@
+"""The published ODR/baud table, reproduced end to end on the calibrated simulated bench.
+
+``benchctl run campaigns/odr_sweep.yaml --out TMP`` (configs/paper_bench.yaml, sim://) and then
+``benchctl report TMP``; report.json must hold the published figures within 2 %:
+
+=========  ======  =================  =======  ===================
+ODR (Hz)   baud    payload bits/s     repeats  actual update (Hz)
+=========  ======  =================  =======  ===================
+25         57600   ≈ 42000            72       24.31
+25         19200   ≈ 14000            24       24.31
+100        19200   ≈ 14000            6        97.22
+=========  ======  =================  =======  ===================
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+PUBLISHED = {  # (odr, baud) -> (payload bits/s, repeats, actual update rate Hz)
+    (25.0, 57600): (42000.0, 72, 24.31),
+    (25.0, 19200): (14000.0, 24, 24.31),
+    (100.0, 19200): (14000.0, 6, 97.22),
+}
+
+
+def _benchctl(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "benchctl", *args], cwd=REPO,
+                          capture_output=True, text=True, timeout=300, check=False)
+
+
+@pytest.mark.slow
+def test_odr_sweep_reproduces_the_published_table(tmp_path: Path) -> None:
+    out = tmp_path / "results"
+    run = _benchctl("run", "campaigns/odr_sweep.yaml", "--out", str(out))
+    assert run.returncode == 0, run.stderr[-3000:]
+    rep = _benchctl("report", str(out), "--jobs", "2")
+    assert rep.returncode == 0, rep.stderr[-3000:]
+    run_dir = (out / "odr_sweep" / "latest").resolve()
+    doc = json.loads((run_dir / "report.json").read_text(encoding="utf-8"))
+    assert (run_dir / "report.html").stat().st_size > 10_000
+    assert len((run_dir / "summary.csv").read_text("utf-8").splitlines()) == 4
+    seen = set()
+    for r in doc["runs"]:
+        key = (r["settings"]["odr_hz"], r["settings"]["usart_baud"])
+        bits, repeats, rate = PUBLISHED[key]
+        m = {k: v["value"] for k, v in r["metrics"].items()}
+        assert r["status"] == "complete" and r["raw_matches_stored"] is True
+        assert m["payload_rate"] == pytest.approx(bits, rel=0.02), key
+        assert m["repeats"] == pytest.approx(repeats, rel=0.02), key
+        assert m["update_rate"] == pytest.approx(rate, rel=0.02), key
+        assert r["metrics"]["update_rate"]["unit"] == "Hz"
+        seen.add(key)
+    assert seen == set(PUBLISHED)
+    assert doc["analysis_settings"]["nperseg"] > 0
+    assert doc["versions"]["benchctl"]
