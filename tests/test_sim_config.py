@@ -1,0 +1,61 @@
+"""Simulator configuration: built-in defaults == configs/sim.yaml, the paper bench, errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from benchctl.errors import ConfigError
+from benchctl.sim.config import SimConfig, default_bench, load_sim_bench, parse_sim_config
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+
+def test_sim_yaml_equals_builtin_defaults() -> None:
+    bench, sim = load_sim_bench(CONFIGS / "sim.yaml")
+    assert bench.profile == default_bench().profile
+    assert sim == SimConfig()
+    assert bench.port.url == "sim://"
+
+
+def test_paper_bench_profile() -> None:
+    bench, sim = load_sim_bench(CONFIGS / "paper_bench.yaml")
+    mcu = bench.profile.mcu
+    assert (mcu.usart_clock_hz, mcu.byte_bits, mcu.tc_idle_bits) == (72e6, 10.0, 1.1)
+    assert mcu.spi_overlaps_tx
+    assert bench.profile.sensor.odr_clock_factor == 0.972
+    assert sim.sensor.orientation_g.y == 0.0
+    assert [sim.sensor.noise.get(a).white_ug_rthz for a in "xyz"] == [290.0, 290.0, 430.0]
+    assert bench.resolved_url() == f"sim://paper?config={CONFIGS}/paper_bench.yaml"
+
+
+def test_simulator_section_errors_name_the_field() -> None:
+    with pytest.raises(ConfigError, match=r"simulator\.sensor\.noise\.z\.white_ug_rthz"):
+        parse_sim_config({"sensor": {"noise": {"z": {"white_ug_rthz": -1}}}}, "b.yaml")
+    with pytest.raises(ConfigError, match=r"b\.yaml: simulator\.sensr"):
+        parse_sim_config({"sensr": {}}, "b.yaml")
+    with pytest.raises(ConfigError, match=r"simulator\.faults\.drop"):
+        parse_sim_config({"faults": {"drop": 3}}, "b.yaml")
+
+
+def test_bench_file_errors(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("profile: {mcu: {byte_bits: -1}}\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"bad\.yaml: profile\.mcu\.byte_bits"):
+        load_sim_bench(bad)
+    junk = tmp_path / "junk.yaml"
+    junk.write_text("[1, 2\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_sim_bench(junk)
+
+
+def test_noise_terms_pass_through(tmp_path: Path) -> None:
+    data = yaml.safe_load((CONFIGS / "sim.yaml").read_text(encoding="utf-8"))
+    data["simulator"]["sensor"]["noise"]["x"] = {"white_ug_rthz": 100.0,
+                                                 "random_walk_ug_rts": 5.0}
+    cfg = tmp_path / "b.yaml"
+    cfg.write_text(yaml.safe_dump(data), encoding="utf-8")
+    _, sim = load_sim_bench(cfg)
+    assert sim.sensor.noise.x.random_walk_ug_rts == 5.0
