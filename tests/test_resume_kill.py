@@ -20,7 +20,7 @@ from test_runner_cli import run_cli, start_cli, write_bench, write_campaign
 
 from benchctl.store import read_run, run_file_is_complete
 
-KILLS_PER_TEST = 10  # x 2 seeds = 20 kills
+KILLS_PER_TEST = 5  # x 4 seeds = 20 kills
 
 
 def _check_dir(run_dir: Path, known: dict[str, str]) -> None:
@@ -38,30 +38,33 @@ def _check_dir(run_dir: Path, known: dict[str, str]) -> None:
         assert known.setdefault(p.name, digest) == digest, f"{p.name} changed after a kill"
 
 
-def _kill_at(proc: subprocess.Popen[str], rng: random.Random, after_start: bool) -> None:
-    """SIGKILL *proc* at a random moment: from its start, or after its campaign began."""
-    began = threading.Event()
+def _kill_at(proc: subprocess.Popen[str], rng: random.Random, mode: str) -> None:
+    """SIGKILL *proc* at a random moment after its start, after its campaign began, or after
+    its first run completed (``mode``: "start", "campaign", "complete")."""
+    marks = {"campaign": threading.Event(), "complete": threading.Event()}
 
     def watch() -> None:
         assert proc.stdout is not None
         for line in proc.stdout:
             if "campaign:" in line:
-                began.set()
+                marks["campaign"].set()
+            if " complete 00" in line:
+                marks["complete"].set()
 
     t = threading.Thread(target=watch, daemon=True)
     t.start()
-    if after_start:
-        began.wait(30)
-        time.sleep(rng.uniform(0.0, 1.0))
-    else:
+    if mode == "start":
         time.sleep(rng.uniform(0.1, 2.5))
+    else:
+        marks[mode].wait(30)
+        time.sleep(rng.uniform(0.0, 1.0))
     proc.kill()
     proc.wait()
     t.join(5)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [11, 12])
+@pytest.mark.parametrize("seed", [11, 12, 13, 14])
 def test_kill9_at_random_moments_then_resume(tmp_path: Path, seed: int) -> None:
     rng = random.Random(seed)
     bench = write_bench(tmp_path, "k", f"sim://kill{seed}?seed={seed}&realtime=1")
@@ -74,7 +77,7 @@ def test_kill9_at_random_moments_then_resume(tmp_path: Path, seed: int) -> None:
     for i in range(KILLS_PER_TEST):
         resume = ["--resume"] if latest.exists() else []
         proc = start_cli(tmp_path, *base, *resume)
-        _kill_at(proc, rng, after_start=i % 2 == 1)
+        _kill_at(proc, rng, ("start", "complete", "campaign", "start", "campaign")[i % 5])
         if latest.exists():
             before = len(known)
             _check_dir(latest.resolve(), known)
