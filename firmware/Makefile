@@ -17,7 +17,7 @@ HOST_CC    ?= gcc
 HOST_CFLAGS := -std=c99 -O2 -g -Wall -Wextra -Wshadow -Werror $(DEFS) $(INC)
 
 .PHONY: all host-test sil fuzz fw fw-qemu qemu-test sil-test size flash flash-openocd clean
-all: host-test fw fw-qemu sil
+all: fw
 
 $(BUILD)/host/test_core: tests/test_core.c tests/harness.h $(CORE_SRC) $(FAKE_SRC) $(HOST_SRC) core/*.h fake/*.h host/*.h
 	@mkdir -p $(@D)

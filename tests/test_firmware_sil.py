@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import serial
 import yaml
 from test_firmware_support import REPO, cmd, make, require, sil_process, sil_serial
 
@@ -167,3 +168,19 @@ def test_smoke_campaign_runs_on_sil(tmp_path: Path) -> None:
         assert run.device["mcu_frame_rate_hz"] == pytest.approx(
             run.prediction["frame_rate_hz"], rel=1e-3
         )
+
+
+def test_client_can_close_and_reopen_mid_stream(tmp_path: Path) -> None:
+    with sil_process(tmp_path) as link:
+        ser = serial.Serial(str(link), 115200, timeout=2.0)
+        assert cmd(ser, "STREAM 0") == "OK STREAM 0"
+        assert ser.read(30)[:1] == b"\xcc"
+        ser.close()  # the board keeps streaming into the void, like a real UART
+        ser = serial.Serial(str(link), 115200, timeout=2.0)
+        try:
+            ser.write(b"STOP\n")
+            tail = ser.read_until(b"STATUS=STOPPED\r\n")
+            assert tail.endswith(b"STATUS=STOPPED\r\n")
+            assert cmd(ser, "PING") == "OK PONG"
+        finally:
+            ser.close()
