@@ -17,8 +17,9 @@ R      rate ramp (drift)           g/s         σ(√2 s) = R
 Fit: non-negative least squares (``scipy.optimize.nnls``) for the squared coefficients
 (Q², N², B², K², R²) on AVAR, each row weighted by 1/σ_AVAR with σ_AVAR = model·√(2/EDF)
 (iteratively reweighted, 4 passes, starting from the measured AVAR). Intervals (1σ) come from the
-weighted covariance of the unconstrained linear model. A term whose squared coefficient is not
-≥ 2 standard errors above zero is *not supported by the data* and is reported as an upper bound
+weighted covariance of the unconstrained linear model, inflated by the number of τ points per
+octave (overlapping AVAR at nearby τ are strongly correlated) and by χ²/dof when it exceeds 1.
+A term whose squared coefficient is not ≥ 2 standard errors above zero is *not supported by the data* and is reported as an upper bound
 only: the smaller of √(c² + 2 s) and the envelope bound min_τ √(AVAR_hi(τ)/g(τ)) (the term alone
 would exceed the upper confidence limit somewhere).
 
@@ -137,6 +138,10 @@ def fit_ieee952(
     resid = (y - G @ coef) / sigma
     dof = max(1, tau.size - int(np.count_nonzero(coef)))
     chi2_dof = float((resid**2).sum() / dof)
+    # AVAR estimates at τ closer than an octave are strongly correlated: count one independent
+    # point per octave, and never claim a better fit than the scatter shows
+    octaves = math.log2(float(tau.max() / tau.min())) + 1.0
+    cov = cov * max(1.0, tau.size / octaves) * max(1.0, chi2_dof)
     hi_avar = allan.ci_high_g[sel] ** 2
     out: dict[str, NoiseTerm] = {}
     for j, name in enumerate(names):

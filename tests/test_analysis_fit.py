@@ -1,0 +1,82 @@
+"""IEEE Std 952 noise-term fit and the bench's polynomial model on simulated records."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from benchctl.analysis.allan import allan
+from benchctl.analysis.fit import fit_bench_poly, fit_ieee952
+from benchctl.sim.noise import NoiseParams, generate
+
+FS = 100.0
+
+
+def _fit(params: NoiseParams, n: int, seed: int):  # type: ignore[no-untyped-def]
+    y = generate(params, n, FS, np.random.default_rng(seed))
+    return fit_ieee952(allan(y, FS, grid="dense", per_decade=8))
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_white_and_bias_instability(seed: int) -> None:
+    f = _fit(NoiseParams(white_ug_rthz=300.0, bias_instability_ug=50.0), 1 << 22, seed)
+    assert f.white_density_one_sided_ug_rthz == pytest.approx(300.0, rel=0.05)
+    n = f.terms["N"]
+    assert n.supported and n.value == pytest.approx(300e-6 / math.sqrt(2), rel=0.05)
+    assert n.low is not None and n.high is not None and n.low < n.value < n.high
+    b = f.terms["B"]
+    assert b.supported and b.value == pytest.approx(50e-6, rel=0.25)
+    for absent in ("K", "R", "Q"):
+        t = f.terms[absent]
+        assert not t.supported and t.value is None and t.upper_bound is not None
+
+
+def test_acceleration_random_walk() -> None:
+    f = _fit(NoiseParams(white_ug_rthz=300.0, random_walk_ug_rts=10.0), 1 << 22, 3)
+    assert f.terms["K"].supported
+    assert f.terms["K"].value == pytest.approx(10e-6, rel=0.25)
+    assert f.white_density_one_sided_ug_rthz == pytest.approx(300.0, rel=0.05)
+    assert f.terms["K"].unit == "g/√s"
+
+
+def test_rate_ramp() -> None:
+    f = _fit(NoiseParams(white_ug_rthz=300.0, rate_ramp_ug_per_s=0.05), 1 << 22, 4)
+    assert f.terms["R"].supported
+    assert f.terms["R"].value == pytest.approx(0.05e-6, rel=0.10)
+    assert f.white_density_one_sided_ug_rthz == pytest.approx(300.0, rel=0.05)
+
+
+def test_unsupported_term_bound_is_consistent() -> None:
+    f = _fit(NoiseParams(white_ug_rthz=300.0), 1 << 20, 3)
+    b = f.terms["B"]
+    assert not b.supported
+    # a flicker floor at the bound would still fit under the largest-τ ADEV upper limits
+    assert b.upper_bound is not None and 0.6643 * b.upper_bound < 300e-6 / math.sqrt(2)
+    model = f.model_avar_g2(np.array([1.0, 10.0]))
+    np.testing.assert_allclose(model, (300e-6) ** 2 / 2 / np.array([1.0, 10.0]), rtol=0.05)
+
+
+def test_bench_polynomial_recovers_exact_model() -> None:
+    y = generate(NoiseParams(white_ug_rthz=300.0), 1 << 18, FS, np.random.default_rng(6))
+    av = allan(y, FS, grid="dense", per_decade=10)
+    a = (1e-7, 2e-5, 3e-5, 4e-8, 5e-11)
+    exact = sum(a[i] * av.tau_s ** (i - 2) for i in range(5))
+    object.__setattr__(av, "adev_g", exact)  # a record whose ADEV is exactly the bench model
+    fit = fit_bench_poly(av)
+    got = (fit.a1_g_s2, fit.a2_g_s, fit.a3_g, fit.a4_g_per_s, fit.a5_g_per_s2)
+    np.testing.assert_allclose(got, a, rtol=1e-6)
+    assert fit.rms_residual_g < 1e-12
+    np.testing.assert_allclose(fit.model_adev_g(av.tau_s), exact, rtol=1e-6)
+
+
+def test_fit_range_and_term_selection() -> None:
+    y = generate(NoiseParams(white_ug_rthz=300.0), 1 << 16, FS, np.random.default_rng(7))
+    av = allan(y, FS)
+    f = fit_ieee952(av, terms=("N",), tau_min_s=0.1, tau_max_s=10.0)
+    assert set(f.terms) == {"N"} and 0.1 <= f.tau_min_s and f.tau_max_s <= 10.0
+    with pytest.raises(ValueError, match="unknown noise terms"):
+        fit_ieee952(av, terms=("X",))
+    with pytest.raises(ValueError, match="not enough"):
+        fit_ieee952(av, tau_min_s=1e6)
