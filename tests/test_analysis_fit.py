@@ -75,7 +75,7 @@ def test_fit_range_and_term_selection() -> None:
     y = generate(NoiseParams(white_ug_rthz=300.0), 1 << 16, FS, np.random.default_rng(7))
     av = allan(y, FS)
     f = fit_ieee952(av, terms=("N",), tau_min_s=0.1, tau_max_s=10.0)
-    assert set(f.terms) == {"N"} and 0.1 <= f.tau_min_s and f.tau_max_s <= 10.0
+    assert set(f.terms) == {"N"} and f.tau_min_s >= 0.1 and f.tau_max_s <= 10.0
     with pytest.raises(ValueError, match="unknown noise terms"):
         fit_ieee952(av, terms=("X",))
     with pytest.raises(ValueError, match="not enough"):
