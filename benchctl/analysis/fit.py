@@ -20,8 +20,8 @@ Fit: non-negative least squares (``scipy.optimize.nnls``) for the squared coeffi
 weighted covariance of the unconstrained linear model, inflated by the number of τ points per
 octave (overlapping AVAR at nearby τ are strongly correlated) and by χ²/dof when it exceeds 1.
 A term whose squared coefficient is not ≥ 2 standard errors above zero is *not supported by
-the data* and is reported as an upper bound only: the smaller of √(c² + 2 s) and the envelope bound min_τ √(AVAR_hi(τ)/g(τ)) (the term alone
-would exceed the upper confidence limit somewhere).
+the data* and is reported as an upper bound only: the smaller of √(c² + 2 s) and the envelope
+bound min_τ √(AVAR_hi(τ)/g(τ)) (the term alone would exceed the upper confidence limit).
 
 Bench model: σ(τ) = Σ_{i=1..5} a_i τ^(i-3) by ordinary (unweighted) least squares on ADEV,
 a1 [g·s²], a2 [g·s], a3 [g], a4 [g/s], a5 [g/s²], as the bench publishes them.
