@@ -323,13 +323,16 @@ class Device:
             ("PACING", spec.pacing.upper()),
         ]
         replies = {name: self.query(name, value) for name, value in settings}
-        achieved = self.set_baud(spec.usart_baud)
-        replies["BAUD"] = str(achieved)
         try:
             brr = timing.usart_brr(spec.usart_baud, mcu.usart_clock_hz)
             spi = timing.achieved_spi_hz(spec.spi_hz, mcu.spi_clock_source_hz)
         except ValueError as exc:
             raise DeviceError(str(exc)) from exc
+        target = round(mcu.usart_clock_hz / brr)
+        # Already talking at the achieved rate: no switch needed (CONF? below verifies it).
+        same = int(self.ser.baudrate) == target
+        achieved = target if same else self.set_baud(spec.usart_baud)
+        replies["BAUD"] = str(achieved)
         expected_regs = adxl346.expected_registers(spec.odr_hz, spec.range_g, spec.full_res)
         regs = {addr: self.read_register(addr) for addr in expected_regs}
         conf = self.conf()

@@ -14,6 +14,7 @@ loads samples/raw only when asked, and :meth:`RunData.open_samples` yields the h
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import platform
@@ -108,7 +109,9 @@ def _iso(t: datetime | None) -> str:
     return "" if t is None else t.isoformat().replace("+00:00", "Z")
 
 
+@functools.cache
 def _versions() -> dict[str, str]:
+    """Software versions (looked up once per process: importlib.metadata is slow)."""
     out = {"python": platform.python_version()}
     for dist in ("benchctl", "numpy", "h5py", "pyserial"):
         try:
@@ -117,6 +120,11 @@ def _versions() -> dict[str, str]:
             out[dist] = "unknown"
     out["hdf5"] = h5py.version.hdf5_version
     return out
+
+
+@functools.cache
+def _platform() -> str:
+    return platform.platform()
 
 
 def _set_attrs(obj: h5py.HLObject, values: dict[str, Any]) -> None:
@@ -163,7 +171,7 @@ def _write_contents(f: h5py.File, record: RunRecord, context: RunContext) -> Non
             "end_utc": _iso(record.end_utc),
             "stream_start_utc": _iso(record.stream_start_utc),
             "host": socket.gethostname(),
-            "platform": platform.platform(),
+            "platform": _platform(),
             "python_executable": sys.executable,
             **{f"version_{k}": v for k, v in versions.items()},
         },

@@ -242,3 +242,10 @@ def test_stat_and_conf() -> None:
     assert stat["SENSOR"] == "OK" and stat["DEVID"] == "0xE6" and "TICKHZ" in stat
     conf = dev.conf()
     assert conf["BAUD"] == "115200" and conf["ODR"] == "100"
+
+
+def test_configure_at_the_current_rate_skips_the_switch() -> None:
+    board, dev = make()
+    rb = dev.configure(spec(usart_baud=115200), PROFILE)
+    assert not any(c.startswith("BAUD") for c in board.commands)
+    assert rb.ok and rb.conf["BAUD"] == "115200" and rb.achieved_baud == 115200
