@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -167,9 +168,20 @@ def test_handler_stream_equals_frame_timing() -> None:
         ser.close()
 
 
-def test_long_stream_bounded_memory() -> None:
-    it = iter_quick_stream(None, n_frames=3_000_000, chunk_frames=1 << 18, **KW)
+def _peak_bytes(n_frames: int) -> tuple[int, int]:
+    tracemalloc.start()
     total = 0
-    for chunk in it:
+    for chunk in iter_quick_stream(None, n_frames=n_frames, chunk_frames=1 << 17, **KW):
         total += len(chunk)
-    assert total == 9_000_000
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return total, peak
+
+
+def test_long_stream_bounded_memory() -> None:
+    """Chunked generation: memory does not grow with the stream length (12 h = 138 M frames)."""
+    total_1, peak_1 = _peak_bytes(400_000)
+    total_4, peak_4 = _peak_bytes(1_600_000)
+    assert (total_1, total_4) == (1_200_000, 4_800_000)
+    assert peak_4 < 1.3 * peak_1
+    assert peak_4 < 64 * 2**20
