@@ -13,6 +13,7 @@ single run, the work runs in this process (no pickling, no extra copy of the int
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import os
 import re
 from collections.abc import Sequence
@@ -159,9 +160,13 @@ def campaign_analysis_section(campaign_yaml: str) -> dict[str, Any]:
     return dict(section) if isinstance(section, dict) else {}
 
 
-def analyse_file(path: str, settings_override: dict[str, Any] | None = None) -> RunReport:
-    """Worker entry point: one run file -> RunReport (never raises for a bad run)."""
-    from benchctl.report.analyse import analyse_run  # deferred: keeps the pool import light
+def analyse_file(path: str, settings_override: dict[str, Any] | None = None,
+                 render: bool = True) -> RunReport:
+    """Worker entry point: one run file -> RunReport (never raises for a bad run).
+
+    ``render``: also draw the run's plots (SVG) so the HTML page only assembles them.
+    """
+    from benchctl.report.analyse import analyse_run
 
     p = Path(path)
     try:
@@ -180,7 +185,13 @@ def analyse_file(path: str, settings_override: dict[str, Any] | None = None) -> 
     decoded = decode_and_verify(p, run.n_samples)
     settings = (campaign_analysis_section(run.campaign_yaml) if settings_override is None
                 else settings_override)
-    return analyse_run(base, run, decoded, settings)
+    report = analyse_run(base, run, decoded, settings)
+    del decoded
+    if render and report.ok:
+        from benchctl.report.plots import run_svgs
+
+        report.svgs = run_svgs(report)  # rendered here: in parallel, in the worker
+    return report
 
 
 def _index_of(p: Path) -> int:
@@ -205,5 +216,11 @@ def analyse_files(paths: Sequence[Path], jobs: int | None = None,
     args = [str(p) for p in paths]
     if jobs == 1 or len(args) <= 1:
         return [analyse_file(a, settings_override) for a in args]
-    with ProcessPoolExecutor(max_workers=min(jobs, len(args))) as pool:
+    # Import the analysis stack here, once: forked workers inherit it instead of each paying
+    # the scipy/matplotlib import time.
+    import benchctl.report.analyse
+    import benchctl.report.plots  # noqa: F401
+
+    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+    with ProcessPoolExecutor(max_workers=min(jobs, len(args)), mp_context=ctx) as pool:
         return list(pool.map(analyse_file, args, [settings_override] * len(args)))

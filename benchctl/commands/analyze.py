@@ -72,4 +72,4 @@ def register(app: typer.Typer) -> None:
         else:
             print_run(run, sys.stdout)
         if not run.ok:
-            raise typer.Exit(EXIT_RUNS_FAILED)
+            sys.exit(EXIT_RUNS_FAILED)  # not typer.Exit (see commands/report.py)

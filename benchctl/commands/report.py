@@ -49,4 +49,5 @@ def register(app: typer.Typer) -> None:
             print(f"wrote {p}")
         if check:
             failures = print_check(report, info, sys.stdout)
-            raise typer.Exit(EXIT_RUNS_FAILED if failures else EXIT_OK)
+            # sys.exit, not typer.Exit: app(standalone_mode=False) returns Exit codes unused
+            sys.exit(EXIT_RUNS_FAILED if failures else EXIT_OK)

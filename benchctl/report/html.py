@@ -66,13 +66,16 @@ def run_section(run: RunReport) -> str:
              f'<p class="meta">file: {_e(os.path.basename(run.path))} · status: {_e(run.status)}'
              f" · {_e(run.raw_check)}</p>"]
     parts.append(table_html(run_metrics_table(run), "metrics"))
+    for note in run.notes:
+        parts.append(f'<p class="meta">note: {_e(note)}</p>')
     if run.peaks_hz:
         shown = ", ".join(f"{p:.4g}" for p in run.peaks_hz[:30])
         more = f" … ({len(run.peaks_hz)} total)" if len(run.peaks_hz) > 30 else ""
         parts.append(f'<p class="meta">detected peaks [Hz]: {_e(shown)}{_e(more)}</p>')
-    parts.append(_figure(plots.excerpt_svg(run), "time-series excerpt", "excerpt"))
-    parts.append(_figure(plots.psd_svg(run), "ASD with detected peaks and predicted beat", "psd"))
-    parts.append(_figure(plots.adev_svg(run), "Allan deviation with CIs and fitted terms", "adev"))
+    svgs = run.svgs or plots.run_svgs(run)
+    parts.append(_figure(svgs.get("excerpt"), "time-series excerpt", "excerpt"))
+    parts.append(_figure(svgs.get("psd"), "ASD with detected peaks and predicted beat", "psd"))
+    parts.append(_figure(svgs.get("adev"), "Allan deviation with CIs and fitted terms", "adev"))
     parts.append("</section>")
     return "\n".join(parts)
 

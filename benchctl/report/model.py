@@ -64,6 +64,8 @@ class RunReport:
     analysis_settings: dict[str, Any] = field(default_factory=dict)
     #: bench profile as stored with the run (BenchConfig dump), for predictions
     bench: dict[str, Any] = field(default_factory=dict)
+    #: the run's plots as inline SVG, rendered in the worker process (kind -> svg text)
+    svgs: dict[str, str] = field(default_factory=dict)
     campaign_name: str = ""
     campaign_text: str = ""
     versions: dict[str, str] = field(default_factory=dict)

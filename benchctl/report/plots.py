@@ -60,7 +60,7 @@ def to_svg(fig: Figure, prefix: str) -> str:
     one page never share an id.
     """
     buf = io.StringIO()
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.11, right=0.98, bottom=0.15, top=0.9)  # fixed: no extra draw
     fig.savefig(buf, format="svg", metadata={"Date": None})
     text = buf.getvalue()
     text = text[text.index("<svg"):]
@@ -154,6 +154,12 @@ def adev_svg(run: RunReport) -> str | None:
         ax.set_title(f"run {run.run_id}: Allan deviation")
         ax.legend(loc="best", fontsize=6)
         return to_svg(fig, fig.get_label())
+
+
+def run_svgs(run: RunReport) -> dict[str, str]:
+    """The three per-run plots (kind -> SVG text); kinds without data are left out."""
+    out = {"excerpt": excerpt_svg(run), "psd": psd_svg(run), "adev": adev_svg(run)}
+    return {k: v for k, v in out.items() if v}
 
 
 def _profile(run: RunReport) -> Profile:
