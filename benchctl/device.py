@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import re
 import time
 from array import array
 from collections.abc import Callable
@@ -43,6 +44,9 @@ POLL_S = 0.05
 #: Host wait after switching its own baud before sending (docs/protocol.md: >= 20 ms), s.
 BAUD_SETTLE_S = 0.025
 _MAX_READ = 1 << 20
+#: Stream bytes held back from on_chunk until they cannot be part of the END line (or of a
+#: busy line after it): an END line is <= 90 bytes, ERR 104 <= 64.
+END_HOLD = 160
 #: Bytes asked for per stream read when fewer are waiting (s. Device._read_some).
 STREAM_READ = 1 << 14
 
@@ -133,6 +137,7 @@ class StreamResult:
     chunk_end_offsets: np.ndarray
     stopped: bool = False  # the host sent STOP
     trailing_lines: list[str] = field(default_factory=list)  # e.g. ERR 104 after END
+    garbled_end: bool = False  # the END line arrived damaged before "FRAMES=" (see stream())
 
     @property
     def wall_s(self) -> float:
@@ -489,8 +494,10 @@ class Device:
         stopped = False
         stop_deadline: float | None = None
         last_data = time.monotonic()
-        hold = len(END_MARKER) - 1
+        hold = END_HOLD
         end_at = -1
+        end: EndLine | None = None
+        garbled_end = False
         if buf:
             times.append(time.monotonic() - t0)
             offsets.append(len(buf))
@@ -499,7 +506,7 @@ class Device:
             if end_at >= 0 and buf.find(b"\n", end_at) >= 0:
                 break
             if end_at < 0:
-                search_from = max(0, len(buf) - hold)
+                search_from = max(0, len(buf) - len(END_MARKER) + 1)
             confirmed = len(buf) - hold if end_at < 0 else end_at
             if on_chunk is not None:
                 new = bytes(buf[delivered:confirmed]) if confirmed > delivered else b""
@@ -535,17 +542,28 @@ class Device:
                 buf += chunk
                 times.append(last_data - t0)
                 offsets.append(len(buf))
-        nl = buf.find(b"\n", end_at)
-        end_line = bytes(buf[end_at:nl]).rstrip(b"\r")
-        self._rx = bytearray(buf[nl + 1 :])
-        del buf[end_at:]  # the payload, without copying it (a 12 h stream is ~414 MB)
+                continue
+            # The line went quiet: an END line whose "END " was garbled ends the stream too.
+            found = _find_garbled_end(buf, delivered)
+            if found is not None:
+                cut, after, end = found
+                garbled_end = True
+                break
+        if end is None:
+            nl = buf.find(b"\n", end_at)
+            end_line = bytes(buf[end_at:nl]).rstrip(b"\r")
+            cut, after = end_at, nl + 1
+            try:
+                end = parse_end_line(end_line)
+            except ProtocolError as exc:
+                self._rx = bytearray(buf[after:])
+                del buf[cut:]
+                raise DeviceTimeout(f"stream ended with a garbled END line: {exc}", buf) from exc
+        self._rx = bytearray(buf[after:])
+        del buf[cut:]  # the payload, without copying it (a 12 h stream is ~414 MB)
         payload = buf
         if on_chunk is not None and len(payload) > delivered:
             on_chunk(StreamProgress(payload[delivered:], len(payload), time.monotonic() - t0))
-        try:
-            end = parse_end_line(end_line)
-        except ProtocolError as exc:
-            raise DeviceTimeout(f"stream ended with a garbled END line: {exc}", payload) from exc
         trailing: list[str] = []
         # A STOP that crossed a normal end is executed outside the stream: drain its OK.
         # Commands ignored during the stream produce one ERR 104 line after END.
@@ -566,6 +584,7 @@ class Device:
             ),
             stopped=stopped,
             trailing_lines=trailing,
+            garbled_end=garbled_end,
         )
 
     def stop(self) -> None:
@@ -596,6 +615,27 @@ class Device:
             self._read_line(timeout_s=min(self.timeout_s, 0.2))
         except DeviceTimeout:
             self._rx.clear()
+
+
+_LENIENT_END = re.compile(rb"FRAMES=(\d+) TICKS=(\d+) TICKHZ=(\d+) STATUS=([A-Z]+)\r?\n")
+
+
+def _find_garbled_end(buf: bytearray, delivered: int) -> tuple[int, int, EndLine] | None:
+    """An END line damaged before ``FRAMES=`` (e.g. a dropped byte in ``END``), searched in
+    the tail of a quiet stream: returns (payload end, index after the line, fields).
+
+    The payload ends at the match minus the remnants of ``END `` (at most 4 bytes), never
+    before ``delivered`` (bytes already handed to on_chunk stay payload).
+    """
+    start = max(delivered, len(buf) - END_HOLD)
+    m = _LENIENT_END.search(buf, start)
+    if m is None:
+        return None
+    cut = m.start()
+    while cut > max(delivered, m.start() - 4) and buf[cut - 1] in b"END ":
+        cut -= 1
+    end = EndLine(int(m.group(1)), int(m.group(2)), int(m.group(3)), m.group(4).decode())
+    return cut, m.end(), end
 
 
 def frames_for_duration(duration_s: float, frame_rate_hz: float) -> int:

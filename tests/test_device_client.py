@@ -249,3 +249,27 @@ def test_configure_at_the_current_rate_skips_the_switch() -> None:
     rb = dev.configure(spec(usart_baud=115200), PROFILE)
     assert not any(c.startswith("BAUD") for c in board.commands)
     assert rb.ok and rb.conf["BAUD"] == "115200" and rb.achieved_baud == 115200
+
+
+@pytest.mark.parametrize("damage", [b"ED ", b"EN", b"", b"\x00ND "])
+def test_damaged_end_prefix_still_ends_the_stream(damage: bytes) -> None:
+    _, dev = make(Faults(end_damage=damage), chunk_frames=128)
+    chunks: list[bytes] = []
+    res = dev.stream(1000, on_chunk=lambda p: chunks.append(p.data), stall_s=1.0)
+    assert res.garbled_end
+    assert res.end.frames == 1000 and res.end.status == "DONE"
+    assert b"".join(chunks) == res.raw
+    assert decode_frames(res.raw).stats.frames == 1000
+    assert len(res.raw) - 3000 in (0, 1)  # "\x00" is not an END remnant: it stays payload
+    dev.ping()
+
+
+def test_damaged_end_fields_time_out_with_payload() -> None:
+    board, dev = make(chunk_frames=128)
+    board.faults.end_damage = b"END "
+    # damage inside the fields: the strict marker is found but the line does not parse
+    orig = board.end_line
+    board.end_line = lambda n, status: orig(n, status).replace(b"TICKS=", b"TIXKS=")  # type: ignore[method-assign]
+    with pytest.raises(DeviceTimeout, match="garbled END line") as info:
+        dev.stream(500)
+    assert len(info.value.raw) == 1500

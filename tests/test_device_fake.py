@@ -35,6 +35,7 @@ class Faults:
     silent: bool = False  # the board never answers
     readback_wrong: bool = False  # REG? 0x2C always reads 0x0A
     devid: int = 0xE6
+    end_damage: bytes | None = None  # replaces the b"END " of END lines (e.g. b"ED ")
 
 
 @dataclass
@@ -102,7 +103,10 @@ class FakeBoard:
 
     def end_line(self, n: int, status: str) -> bytes:
         ticks = round(n * TICK_HZ / self.frame_rate_hz)
-        return f"END FRAMES={n} TICKS={ticks} TICKHZ={TICK_HZ} STATUS={status}\r\n".encode()
+        line = f"END FRAMES={n} TICKS={ticks} TICKHZ={TICK_HZ} STATUS={status}\r\n".encode()
+        if self.faults.end_damage is not None:
+            line = self.faults.end_damage + line[4:]
+        return line
 
     def conf_line(self) -> str:
         return (
