@@ -10,8 +10,10 @@ PSD resolutions); its local maxima holding ≥ 25 % of the largest count are the
 spacings (the 24 strongest; a comb ``f0 + k Δ`` gives counts at Δ, 2Δ, …; never at Δ/2).
 Each candidate Δ is scored by how many lines fall into at most ``max_families`` (4) phase
 clusters of
-``frac(f_i / Δ)`` (width ±w, w = max(0.02, 3 resolutions/Δ), ≥ 3 lines each; the score is
-the number of lines in them minus the n·2w·clusters a random pattern would put there): one
+``frac(f_i / Δ)`` (width ±w, w = max(0.02, 3 resolutions/Δ)). A cluster counts only when it
+holds ≥ max(3, λ + 4√λ + 2) lines, λ = 2w·n being what n random phases put in one window, so
+a comb needs ≥ 5 teeth and random lines find none; the score is the lines in the counted
+clusters minus λ each: one
 *family* for the
 comb, others for its images (e.g. the mirror ``f_frame - k Δ``, intermodulation) whose offsets
 differ. Spurious lines and missing members only lower the score; 2Δ splits each family into two
@@ -157,14 +159,13 @@ def comb_spacing(
         near = diffs[np.abs(diffs - c0) <= 1.5 * width]
         cand = float(np.median(near)) if near.size else c0
         tol = max(0.02, 3.0 * resolution_hz / cand)
+        lam = n * min(1.0, 2.0 * tol)  # lines a random phase pattern puts in one cluster
+        need = max(min_members, lam + 4.0 * math.sqrt(lam) + 2.0)
         groups = [
-            g
-            for g in _clusters(np.mod(f / cand, 1.0), tol, max_families)
-            if g.size >= min_members
+            g for g in _clusters(np.mod(f / cand, 1.0), tol, max_families) if g.size >= need
         ]
         support = sum(g.size for g in groups)
-        # lines that a random phase pattern would put into the same clusters
-        excess = support - n * min(1.0, 2.0 * tol * max(1, len(groups)))
+        excess = support - lam * len(groups)
         if support >= min_members and excess > 0 and (best is None or excess > best[0] * 1.05):
             best = (excess, cand, groups)
     if best is None:
