@@ -31,7 +31,9 @@ for module in (validate, plan, run, report, analyze, ports):
 def main() -> None:
     """Console-script entry point: user errors become one line on stderr and an exit code."""
     try:
-        app(standalone_mode=False)
+        code = app(standalone_mode=False)
+        if isinstance(code, int) and code:
+            sys.exit(code)
     except UserError as exc:
         print(f"benchctl: {exc}", file=sys.stderr)
         sys.exit(exc.exit_code)
