@@ -113,6 +113,16 @@ class RunRecord:
     end_utc: datetime | None = None
 
     @property
+    def counters_consistent(self) -> bool | None:
+        """END FRAMES equals the STAT? FRAMES difference across the stream (None: unknown).
+        False flags a damaged END line (e.g. a flipped digit) or a device reset."""
+        try:
+            delta = int(self.stat_after["FRAMES"]) - int(self.stat_before["FRAMES"])
+        except (KeyError, ValueError):
+            return None
+        return None if self.end is None else delta == self.end.frames
+
+    @property
     def mcu_frame_rate_hz(self) -> float | None:
         return None if self.end is None else self.end.frame_rate_hz
 

@@ -220,6 +220,8 @@ def _write_contents(f: h5py.File, record: RunRecord, context: RunContext) -> Non
             "settle_frames_requested": record.settle_frames_requested,
             "settle_bytes": record.settle_bytes,
             "settle_frames_sent": -1 if record.settle_end is None else record.settle_end.frames,
+            "counters_consistent": "unknown" if record.counters_consistent is None
+            else ("yes" if record.counters_consistent else "no"),
         },
     )
     _set_attrs(g_dev.create_group("stat_before"), record.stat_before)

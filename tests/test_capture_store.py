@@ -80,6 +80,7 @@ def test_capture_complete_record() -> None:
     assert rec.identity is not None and rec.identity.devid == 0xE6
     assert rec.readback is not None and rec.readback.ok
     assert int(rec.stat_after["FRAMES"]) - int(rec.stat_before["FRAMES"]) == 4000
+    assert rec.counters_consistent is True
     assert rec.chunk_times_s.size == rec.chunk_end_offsets.size > 0
     assert rec.start_utc <= rec.end_utc
     assert seen and seen[-1].frames_total == 4000 and seen[-1].phase == "measure"
@@ -315,6 +316,14 @@ def test_error_messages_are_one_line(tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as info:
         read_run(bad)
     assert "\n" not in str(info.value)
+
+
+def test_counters_inconsistent_when_stat_disagrees() -> None:
+    _, rec, _ = run()
+    rec.stat_after = {**rec.stat_after, "FRAMES": str(int(rec.stat_after["FRAMES"]) + 1)}
+    assert rec.counters_consistent is False
+    rec.stat_after = {}
+    assert rec.counters_consistent is None
 
 
 def test_retryable_flag() -> None:

@@ -229,7 +229,8 @@ def test_capture_store_round_trip_over_sim(tmp_path: Path) -> None:
     assert data.n_samples == rec.decoder.frames == rec.frames_requested
     assert data.device["frames_sent"] == rec.frames_requested
     assert data.identity["firmware"] == rec.identity.firmware  # type: ignore[union-attr]
-    assert data.readback["verified"] is True or data.readback["verified"] == 1
+    assert data.readback["verified"] == 1
+    assert data.device["counters_consistent"] == "yes"
     assert int(data.stat_after["FRAMES"]) - int(data.stat_before["FRAMES"]) == rec.end.frames  # type: ignore[union-attr]
 
 
@@ -268,3 +269,21 @@ def test_port_url_error_is_one_line() -> None:
     with pytest.raises(Exception) as info:
         open_port(bench)
     assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_lossy_link_capture_completes_and_redecodes(seed: int, tmp_path: Path) -> None:
+    bench = paper_bench(query=f"&fault.drop=3e-4&fault.flip=1e-4&seed={seed}")
+    rec = capture_run(device(bench), spec(capture=CaptureSpec(frames=30000)), bench)
+    assert rec.status == "complete", rec.error
+    # Replies cross the lossy link too: a damaged STAT? line shows up as inconsistent counters.
+    delta = int(rec.stat_after["FRAMES"]) - int(rec.stat_before["FRAMES"])
+    assert rec.end is not None
+    assert rec.counters_consistent is (delta == rec.end.frames)
+    st = rec.decoder
+    assert st.sync_losses > 0 and 29000 < st.frames < 30000
+    assert st.bytes_in == 3 * st.frames + st.discarded_bytes + st.trailing_bytes
+    ctx = RunContext("simtest", None, "x", hashlib.sha256(b"x").hexdigest(), bench)
+    data = read_run(write_run(tmp_path / "lossy.h5", rec, ctx))
+    np.testing.assert_array_equal(data.redecode(), data.samples)
+    assert data.device["counters_consistent"] == ("yes" if rec.counters_consistent else "no")
