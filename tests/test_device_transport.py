@@ -130,3 +130,34 @@ def test_probe_missing_port_exits_3(tmp_path: Path, capsys) -> None:
     assert info.value.code == 3
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "cannot open port" in err
+
+
+def test_probe_a_simulated_board() -> None:
+    pytest.importorskip("benchctl.sim.protocol_sim")
+    result = CliRunner().invoke(app, ["probe", "--port", "sim://probe_test", "--json"])
+    assert result.exit_code == 0, result.output
+    import json
+
+    info = json.loads(result.output)
+    assert info["identity"]["devid"] == "0xE6" and info["identity"]["sensor_ok"] is True
+    assert info["conf"]["BAUD"] == "115200" and "FRAMES" in info["stat"]
+    result = CliRunner().invoke(app, ["probe", "--port", "sim://probe_test"])
+    assert result.exit_code == 0
+    assert "firmware" in result.output and "DEVID=0xE6 OK" in result.output
+
+
+def test_probe_unresponsive_board_exits_3(capsys) -> None:
+    pytest.importorskip("benchctl.sim.protocol_sim")
+    from benchctl.cli import main
+
+    sys_argv = sys.argv
+    sys.argv = ["benchctl", "probe", "--port", "sim://probe_dead?fault.unresponsive=1",
+                "--timeout", "0.2"]
+    try:
+        with pytest.raises(SystemExit) as info:
+            main()
+    finally:
+        sys.argv = sys_argv
+    assert info.value.code == 3
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no benchctl device answers" in err
