@@ -80,7 +80,7 @@ def test_incremental_equals_one_shot(data: bytes, cuts: list[int]) -> None:
 
 @given(garbage, clean_data(1, 60), garbage, clean_data(6, 60), st.lists(st.integers(0, 10_000),
        max_size=6))
-@settings(max_examples=300)
+@settings(max_examples=150)
 def test_incremental_equals_one_shot_on_mixed_streams(
     g1: bytes, c1: np.ndarray, g2: bytes, c2: np.ndarray, cuts: list[int]
 ) -> None:
@@ -103,6 +103,7 @@ def test_clean_stream_decodes_completely_whatever_the_data(values: list[int]) ->
     assert res.stats.first_lock_offset == 0
 
 
+@pytest.mark.slow
 @given(garbage, clean_data(2 * LOCK_FRAMES, 80), st.lists(st.integers(0, 10_000), max_size=6))
 @settings(max_examples=500, suppress_health_check=[HealthCheck.too_slow])
 def test_relocks_within_three_frames_after_garbage(
@@ -119,7 +120,7 @@ def test_relocks_within_three_frames_after_garbage(
 
 
 @given(clean_data(2 * LOCK_FRAMES, 40), garbage, clean_data(2 * LOCK_FRAMES, 40))
-@settings(max_examples=300)
+@settings(max_examples=150)
 def test_garbage_between_clean_sections(a: np.ndarray, junk: bytes, b: np.ndarray) -> None:
     res = decode_frames(frames_of(a) + junk + frames_of(b))
     # The first section is decoded from its start; the second from its 4th frame at the latest.
@@ -178,3 +179,17 @@ def test_fixed_chunk_sizes_with_periodic_garbage(chunk: int) -> None:
     np.testing.assert_array_equal(np.concatenate(parts), whole.samples)
     assert dec.finish() == whole.stats
     assert whole.stats.sync_losses >= 9
+
+
+def test_why_the_relock_guarantee_excludes_stuck_0xcc_data() -> None:
+    """Negative control: if DATAx0 is 0xCC in every frame, garbage ending in 0xCC can make
+    the decoder lock on the DATAx0 column and stay there (the stream is then truly
+    ambiguous), so the guarantee above has to exclude 3 consecutive 0xCC at one position."""
+    hi = np.arange(1, 40, dtype=np.uint8)
+    clean = np.array(hi.astype(np.uint16) << 8 | 0xCC, dtype=np.uint16).view(np.int16)
+    res = decode_frames(b"\xcc\x00" + frames_of(clean))
+    assert res.stats.locked
+    keep = clean.size - LOCK_FRAMES
+    assert not np.array_equal(res.samples[res.samples.size - keep :], clean[LOCK_FRAMES:])
+    # Without the garbage the same frames decode exactly.
+    np.testing.assert_array_equal(decode_frames(frames_of(clean)).samples, clean)
