@@ -105,13 +105,17 @@ def edf_oavar(alpha: int, n_phase: int, m: int) -> float:
     return max(1.0, edf)
 
 
-def identify_alpha(x: np.ndarray, m: int, min_points: int = 32) -> int | None:
+def identify_alpha(
+    x: np.ndarray, m: int, min_points: int = 32, max_points: int = 1 << 17
+) -> int | None:
     """Power-law exponent α of the noise at averaging factor ``m`` (lag-1 ACF method).
 
     Uses the non-overlapping τ-averages ``z_k = (x[(k+1)m] - x[km]) / (m/fs)`` (the fs factor
-    cancels). Returns ``None`` when fewer than ``min_points`` averages exist.
+    cancels), at most the first ``max_points`` of them (the identification is a coarse rounding;
+    this bounds its cost on 10⁸-sample records). Returns ``None`` when fewer than
+    ``min_points`` averages exist.
     """
-    z = np.diff(x[::m])
+    z = np.diff(x[: m * max_points + 1 : m])
     if z.size < min_points:
         return None
     d = 0
