@@ -21,7 +21,7 @@ positions whose decision is fully determined by the bytes seen so far. The locke
 vectorised with numpy; the search uses numpy over growing windows.
 
 Guarantee (tested with hypothesis in ``tests/test_protocol_decoder.py``): after arbitrary garbage
-followed by ``N >= 7`` clean frames in which no data-byte position holds ``0xCC`` in 3
+followed by ``N >= 6`` clean frames in which no data-byte position holds ``0xCC`` in 3
 consecutive frames, the decoder ends locked and its last ``N - 3`` samples are exactly the
 values of clean frames ``3 … N-1`` (at most the first 3 clean frames are lost or mis-decoded).
 A stream that starts clean decodes completely, whatever its data bytes.
