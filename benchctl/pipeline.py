@@ -110,12 +110,22 @@ class DecodedRun:
     check: str
 
 
-def decode_and_verify(path: Path, n_stored: int) -> DecodedRun:
-    """Decode ``raw/bytes`` block by block and compare with ``samples`` as it goes.
+@dataclass
+class _Segment:
+    """Samples decoded from one byte range of ``raw/bytes`` and their check against storage."""
 
-    Memory: one int16 array of the decoded samples plus one block of raw bytes and stored
-    samples. The comparison is exact (every sample).
-    """
+    samples: np.ndarray
+    frames: int
+    sync_losses: int
+    discarded_bytes: int
+    trailing_bytes: int
+    first_lock_offset: int | None
+    first_diff: int | None
+
+
+def _decode_range(path: str, start: int, stop: int, sample_offset: int) -> _Segment:
+    """Decode ``raw/bytes[start:stop]`` with a fresh decoder, block by block, comparing each
+    block with ``samples[sample_offset + k]`` as it goes (memory: the output + one block)."""
     decoder = FrameDecoder()
     parts: list[np.ndarray] = []
     n_out = 0
@@ -123,31 +133,83 @@ def decode_and_verify(path: Path, n_stored: int) -> DecodedRun:
     with h5py.File(path, "r") as f:
         raw = f["raw/bytes"]
         stored = f["samples"]
-        for start in range(0, raw.shape[0], DECODE_BLOCK_BYTES):
-            block = decoder.feed(raw[start : start + DECODE_BLOCK_BYTES])
+        n_stored = stored.shape[0]
+        for a in range(start, stop, DECODE_BLOCK_BYTES):
+            block = decoder.feed(raw[a : min(a + DECODE_BLOCK_BYTES, stop)])
             if block.size:
-                if first_diff is None and n_out < n_stored:
-                    ref = stored[n_out : min(n_out + block.size, n_stored)]
+                at = sample_offset + n_out
+                if first_diff is None and at < n_stored:
+                    ref = stored[at : min(at + block.size, n_stored)]
                     neq = np.flatnonzero(block[: ref.size] != ref)
                     if neq.size:
-                        first_diff = n_out + int(neq[0])
+                        first_diff = at + int(neq[0])
                 parts.append(block)
                 n_out += block.size
-    stats = decoder.finish()
-    samples = np.concatenate(parts) if parts else np.zeros(0, np.int16)
-    del parts
-    if first_diff is None and n_out == n_stored:
+    st = decoder.finish()
+    samples = np.concatenate(parts) if len(parts) != 1 else parts[0]
+    return _Segment(samples if parts else np.zeros(0, np.int16), st.frames, st.sync_losses,
+                    st.discarded_bytes, st.trailing_bytes, st.first_lock_offset, first_diff)
+
+
+#: Raw streams at least this long are decoded by two processes when ``workers >= 2``.
+PARALLEL_DECODE_MIN_BYTES = 64 << 20
+
+
+def _decode_split(path: str, n_raw: int) -> _Segment | None:
+    """Decode the two halves of the stream in two processes; None when the halves cannot be
+    joined exactly (then the caller decodes in one pass).
+
+    The halves join exactly when the first half decodes completely (every byte a frame: no
+    sync loss, discard or trailing byte) and the second half's decoder locks at its first byte:
+    then a single decoder, still locked at the split, decodes the same frames.
+    """
+    split = (n_raw // 2) // 3 * 3
+    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+    with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
+        future = pool.submit(_decode_range, path, split, n_raw, split // 3)
+        first = _decode_range(path, 0, split, 0)
+        clean = (first.frames * 3 == split and first.sync_losses == 0
+                 and first.first_lock_offset == 0)
+        if not clean:
+            future.cancel()
+            return None
+        second = future.result()
+    if second.first_lock_offset != 0 or second.discarded_bytes:
+        return None
+    samples = np.concatenate((first.samples, second.samples))
+    del first.samples, second.samples
+    diff = first.first_diff if first.first_diff is not None else second.first_diff
+    return _Segment(samples, first.frames + second.frames, second.sync_losses,
+                    second.discarded_bytes, second.trailing_bytes, 0, diff)
+
+
+def decode_and_verify(path: Path, n_stored: int, workers: int = 1) -> DecodedRun:
+    """Decode ``raw/bytes`` and compare every decoded sample with the stored ``samples``.
+
+    ``workers >= 2`` and a long stream: two processes decode the two halves (falls back to one
+    pass when the halves do not join exactly, see :func:`_decode_split`). The result always
+    equals a single :class:`benchctl.protocol.FrameDecoder` pass over the whole stream.
+    """
+    with h5py.File(path, "r") as f:
+        n_raw = int(f["raw/bytes"].shape[0])
+    seg = None
+    if workers >= 2 and n_raw >= PARALLEL_DECODE_MIN_BYTES:
+        seg = _decode_split(str(path), n_raw)
+    if seg is None:
+        seg = _decode_range(str(path), 0, n_raw, 0)
+    n_out = int(seg.samples.size)
+    if seg.first_diff is None and n_out == n_stored:
         check = f"raw bytes re-decoded: {n_out} samples, identical to the stored samples"
         ok = True
-    elif first_diff is not None:
-        check = (f"raw bytes re-decoded: differ from the stored samples at sample {first_diff}"
-                 f" (analysis uses the re-decoded samples)")
+    elif seg.first_diff is not None:
+        check = (f"raw bytes re-decoded: differ from the stored samples at sample "
+                 f"{seg.first_diff} (analysis uses the re-decoded samples)")
         ok = False
     else:
         check = (f"raw bytes re-decoded: {n_out} samples, stored file has {n_stored}"
                  f" (analysis uses the re-decoded samples)")
         ok = False
-    return DecodedRun(samples, stats.frames, stats.sync_losses, stats.discarded_bytes, ok, check)
+    return DecodedRun(seg.samples, seg.frames, seg.sync_losses, seg.discarded_bytes, ok, check)
 
 
 def campaign_analysis_section(campaign_yaml: str) -> dict[str, Any]:
@@ -161,10 +223,11 @@ def campaign_analysis_section(campaign_yaml: str) -> dict[str, Any]:
 
 
 def analyse_file(path: str, settings_override: dict[str, Any] | None = None,
-                 render: bool = True) -> RunReport:
+                 render: bool = True, decode_workers: int = 1) -> RunReport:
     """Worker entry point: one run file -> RunReport (never raises for a bad run).
 
     ``render``: also draw the run's plots (SVG) so the HTML page only assembles them.
+    ``decode_workers``: processes for the raw re-decode (only outside a worker pool).
     """
     from benchctl.report.analyse import analyse_run
 
@@ -182,7 +245,7 @@ def analyse_file(path: str, settings_override: dict[str, Any] | None = None,
                                if k.startswith("version_")})
     if run.status != "complete":
         return base
-    decoded = decode_and_verify(p, run.n_samples)
+    decoded = decode_and_verify(p, run.n_samples, decode_workers)
     settings = (campaign_analysis_section(run.campaign_yaml) if settings_override is None
                 else settings_override)
     report = analyse_run(base, run, decoded, settings)
@@ -215,7 +278,8 @@ def analyse_files(paths: Sequence[Path], jobs: int | None = None,
         raise ConfigError(f"--jobs: {jobs} is not allowed (allowed: 1 or more)")
     args = [str(p) for p in paths]
     if jobs == 1 or len(args) <= 1:
-        return [analyse_file(a, settings_override) for a in args]
+        # in this process; a single long run still gets ``jobs`` (max 2) decode processes
+        return [analyse_file(a, settings_override, decode_workers=min(jobs, 2)) for a in args]
     # Import the analysis stack here, once: forked workers inherit it instead of each paying
     # the scipy/matplotlib import time.
     import benchctl.report.analyse

@@ -86,3 +86,33 @@ def test_campaign_analysis_section() -> None:
 def test_jobs_must_be_positive() -> None:
     with pytest.raises(ConfigError, match="--jobs"):
         pipeline.analyse_files([], jobs=0)
+
+
+@pytest.mark.parametrize("glitch_at", [None, 3 * 1000 + 1, 3 * 25_000 + 2])
+def test_two_process_decode_equals_one_pass(tmp_path: Path, monkeypatch,
+                                            glitch_at: int | None) -> None:
+    """Halves decoded in two processes join exactly, or the one-pass decode is used."""
+    import h5py
+
+    from benchctl.protocol import decode_frames
+
+    p = make_run_file(tmp_path / "0000_a.h5", n_frames=40_000)
+    if glitch_at is not None:  # a lost byte: a sync loss in the first or the second half
+        with h5py.File(p, "r+") as f:
+            raw = f["raw/bytes"][...]
+            f["raw/bytes"][glitch_at:-1] = raw[glitch_at + 1:]
+            f["raw/bytes"][-1] = 0
+    monkeypatch.setattr(pipeline, "PARALLEL_DECODE_MIN_BYTES", 1000)
+    monkeypatch.setattr(pipeline, "DECODE_BLOCK_BYTES", 9000)
+    n = read_run(p).n_samples
+    with h5py.File(p) as f:
+        ref = decode_frames(f["raw/bytes"][...])
+    two = pipeline.decode_and_verify(p, n, workers=2)
+    one = pipeline.decode_and_verify(p, n, workers=1)
+    np.testing.assert_array_equal(two.samples, ref.samples)
+    np.testing.assert_array_equal(one.samples, ref.samples)
+    assert (two.frames, two.sync_losses, two.discarded_bytes) == (
+        ref.stats.frames, ref.stats.sync_losses, ref.stats.discarded_bytes)
+    assert two.check == one.check
+    assert two.matches_stored is (glitch_at is None)
+    assert (ref.stats.sync_losses > 0) is (glitch_at is not None)
