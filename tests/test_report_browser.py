@@ -75,3 +75,25 @@ def test_report_html_renders_without_errors(tmp_path: Path) -> None:
     assert dom.count('<table class="metrics">') == len(report.good_runs)
     for r in report.runs:
         assert r.run_id in dom
+
+
+def test_pipeline_report_html_renders_without_errors(tmp_path: Path) -> None:
+    """report.html as `benchctl report` writes it (run files -> pipeline -> page)."""
+    from test_report_fixtures import make_results_dir
+
+    from benchctl.report import service
+
+    d = make_results_dir(tmp_path / "res", [
+        {"n_frames": 20_000, "baud": 104000},
+        {"n_frames": 20_000, "baud": 105600, "seed": 2},
+        {"n_frames": 10, "status": "aborted", "error": "interrupted by SIGINT"},
+    ])
+    report, _ = service.build_report(d, jobs=2)
+    service.write_outputs(report)
+    res = load_page(d / "report.html", tmp_path / "profile")
+    assert res.console == [] and res.errors == []
+    n_svg = res.dom.count("<svg")
+    assert n_svg >= 2 * 3 + 2  # 3 per analysed run + at least rate-vs-ODR and beat-vs-baud
+    assert 'data-plot="beat"' in res.dom and 'data-plot="psd"' in res.dom
+    assert "interrupted by SIGINT" in res.dom
+    assert res.dom.count('<table class="metrics">') == 2

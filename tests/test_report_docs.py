@@ -18,3 +18,17 @@ def test_metrics_table_matches_registry() -> None:
     for name, unit, meaning in rows:
         assert unit.strip() == METRICS[name].unit, name
         assert meaning.replace("\\|", "|").strip() == METRICS[name].description, name
+
+
+def test_settings_table_matches_the_analysis_model() -> None:
+    from benchctl.analysis import AnalysisSettings
+
+    text = DOC.read_text(encoding="utf-8")
+    block = text.split("<!-- settings-table")[1].split("<!-- /settings-table -->")[0]
+    keys = re.findall(r"^\| `([a-z0-9_]+)` \| `([^`]*)` \|", block, flags=re.M)
+    assert [k for k, _ in keys] == list(AnalysisSettings.model_fields)
+    for key, default in keys:
+        d = AnalysisSettings.model_fields[key].default
+        shown = ("[" + ", ".join(map(str, d)) + "]" if isinstance(d, tuple)
+                 else "null" if d is None else str(d))
+        assert default == shown, key
