@@ -186,3 +186,24 @@ def test_faults_from_bench_config(tmp_path: Path) -> None:
     # the URL overrides the config
     ser = open_sim(f"sim://c?config={cfg}&fault.unresponsive=0", timeout=0.2)
     assert cmd(ser, "PING") == "OK PONG"
+
+
+def test_bytes_do_not_depend_on_read_chunking() -> None:
+    url = "sim://c?seed=9&fault.drop=0.002&fault.flip=0.002&fault.garbage_rate=30"
+
+    def grab(sizes: list[int]) -> bytes:
+        reset_devices()
+        ser = open_sim(url, timeout=1.0)
+        cmd(ser, "ODR 3200")
+        ser.write(b"STREAM 2000\n")
+        out = bytearray()
+        i = 0
+        while chunk := ser.read(sizes[i % len(sizes)]):
+            out += chunk
+            i += 1
+        ser.close()
+        return bytes(out)
+
+    big = grab([65536])
+    assert grab([1, 7, 300, 4096, 2]) == big
+    assert grab([3]) == big
