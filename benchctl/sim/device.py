@@ -232,12 +232,12 @@ class SimDevice:
         return acc
 
     # --- host side -----------------------------------------------------------------------
-    def host_write(self, data: bytes) -> None:
-        """The host sends ``data`` at its baud, starting now."""
+    def host_write(self, data: bytes, t0: float | None = None) -> None:
+        """The host sends ``data`` at its baud, starting at ``t0`` (default: now)."""
         if not data:
             return
         step = self.sim.host.byte_bits / self.host_baud
-        t0 = self.now()
+        t0 = self.now() if t0 is None else t0
         self.advance(t0)
         times = t0 + (np.arange(len(data)) + 1) * step
         if not self.realtime:

@@ -134,10 +134,12 @@ class Serial(SerialBase):
         dev = self._dev()
         payload = bytes(data)
         with dev.lock:
-            if dev.realtime and payload:
-                duration = len(payload) * dev.sim.host.byte_bits / dev.host_baud
-                time.sleep(duration)
-            dev.host_write(payload)
+            if dev.realtime and payload:  # the bytes take their wire time; processed as sent
+                t0 = dev.now()
+                time.sleep(len(payload) * dev.sim.host.byte_bits / dev.host_baud)
+                dev.host_write(payload, t0)
+            else:
+                dev.host_write(payload)
             if dev.disconnected:
                 raise SerialException("sim: device disconnected (fault.disconnect_after)")
         return len(payload)
