@@ -38,12 +38,21 @@ def test_blockwise_welch_equals_scipy() -> None:
     y = np.random.default_rng(0).integers(-8, 8, 300_001).astype(np.int16)
     src = CountingSource(y)
     p = welch_psd(src, 3100.0, scale=1 / 256, nperseg=4096, overlap=0.5, chunk=20_000)
-    f, ref = welch(y / 256.0, fs=3100.0, window="hann", nperseg=4096, noverlap=2048)
+    g = y / 256.0
+    f, ref = welch(g - g.mean(), fs=3100.0, window="hann", nperseg=4096, noverlap=2048,
+                   detrend=False)
     np.testing.assert_allclose(p.freq_hz, f)
     np.testing.assert_allclose(p.psd_g2_hz, ref, rtol=1e-10)
     assert src.largest <= 20_000 + 4096  # never the whole record at once
     assert p.n_segments == (y.size - 2048) // 2048
     assert p.resolution_hz == pytest.approx(3100.0 / 4096)
+
+
+def test_inputs_are_never_modified() -> None:
+    y = np.random.default_rng(9).standard_normal((50_000, 2))[:, 1] - 1.0  # strided float view
+    before = y.copy()
+    welch_psd(y, 100.0, scale=2.0, nperseg=1024, chunk=5000)
+    np.testing.assert_array_equal(y, before)
 
 
 def test_noise_density_one_sided_asd() -> None:

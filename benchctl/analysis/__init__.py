@@ -33,6 +33,7 @@ from benchctl.analysis.torn import (
     TornReads,
     detect_torn,
     repair,
+    torn_indices,
     torn_mask,
 )
 from benchctl.analysis.update_rate import UpdateRateEstimate, estimate_update_rate
@@ -71,6 +72,6 @@ __all__ = [
     "repeat_stats",
     "repeat_stats_from_histogram",
     "tau_grid",
-    "torn_mask",
+    "torn_indices", "torn_mask",
     "welch_psd",
 ]

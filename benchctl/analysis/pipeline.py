@@ -33,7 +33,13 @@ from benchctl.analysis.repeats import (
     repeat_stats_from_histogram,
 )
 from benchctl.analysis.settings import AnalysisSettings
-from benchctl.analysis.torn import RepairedSource, TornEventSource, TornReads, detect_torn
+from benchctl.analysis.torn import (
+    RepairedSource,
+    TornEventSource,
+    TornReads,
+    detect_torn,
+    torn_indices,
+)
 from benchctl.analysis.update_rate import UpdateRateEstimate, estimate_update_rate
 
 MAX_CHANGES_KEPT = 4_000_000
@@ -194,8 +200,9 @@ def analyze_run(
     bits_host = None
     if host_chunk_times_s is not None and host_chunk_frames is not None:
         bits_host = host_payload_bits_per_s(host_chunk_times_s, host_chunk_frames)
+    torn_idx = torn_indices(samples_lsb, s.chunk_samples)
     changes, _, (lengths, counts) = change_indices(
-        samples_lsb, s.chunk_samples, max_keep=MAX_CHANGES_KEPT
+        samples_lsb, s.chunk_samples, max_keep=MAX_CHANGES_KEPT, torn_idx=torn_idx
     )
     reps = repeat_stats_from_histogram(lengths, counts, n)
     est = estimate_update_rate(changes, reps.mean_repeats, f_frame)
@@ -210,13 +217,15 @@ def analyze_run(
     nyq = min(f_frame, f_upd) / 2.0 if f_upd else f_frame / 2.0
     oversampled = reps.mean_repeats is not None and reps.mean_repeats >= 2 and f_upd
     min_tau = s.fit_min_updates / f_upd if oversampled and f_upd else None
-    spectral_src: SampleSource = RepairedSource(samples_lsb) if s.repair_torn else samples_lsb
+    spectral_src: SampleSource = (
+        RepairedSource(samples_lsb, torn_idx) if s.repair_torn else samples_lsb
+    )
     rec = _recording(spectral_src, f_frame, 1.0 / lsb_per_g, "LSB", s, nyq, min_tau)
-    torn = detect_torn(samples_lsb, f_frame, s.chunk_samples)
+    torn = detect_torn(samples_lsb, f_frame, s.chunk_samples, torn_idx)
     t_psd = t_lines = t_comb = None
     if not est.observable and torn.count >= s.torn_comb_min_events:
         t_psd = welch_psd(
-            TornEventSource(samples_lsb), f_frame, nperseg=s.nperseg, overlap=s.overlap,
+            TornEventSource(samples_lsb, torn_idx), f_frame, nperseg=s.nperseg, overlap=s.overlap,
             chunk=s.chunk_samples,
         )
         t_lines, t_comb = _lines_and_comb(t_psd, s)

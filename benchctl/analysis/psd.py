@@ -1,14 +1,16 @@
 """Power spectral density (Welch), noise density, accumulated block by block.
 
 Conventions: one-sided PSD in g²/Hz (``scipy.signal.welch``: Hann window, ``scaling="density"``,
-each segment's mean removed — ``detrend="constant"`` — so DC is removed), averaged over all
-segments of the record (mean). The amplitude spectral density is ASD = √PSD (one-sided) in
+``detrend=False`` after the record's mean is subtracted — DC removed once for the whole record,
+which is cheaper than per-segment detrending and identical for a static sensor), averaged
+over all segments of the record (mean). The amplitude spectral density is ASD = √PSD (one-sided) in
 g/√Hz; the *noise density* is the median ASD over a band, in µg/√Hz. The frequency axis comes
 from the sample rate passed in — for bench runs the MCU frame rate measured from its counters.
 
 Large records: the record is processed in groups of whole Welch segments, each group read and
 converted to float64 on its own, and the per-group means are combined with segment-count weights;
-the result equals one ``scipy.signal.welch`` call over the whole record (to rounding).
+the result equals one ``scipy.signal.welch(y - mean(y), detrend=False)`` call over the whole
+record (to rounding).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import welch
 
-from benchctl.analysis._base import DEFAULT_CHUNK, Result, SampleSource
+from benchctl.analysis._base import DEFAULT_CHUNK, Result, SampleSource, source_mean
 
 
 @dataclass(frozen=True)
@@ -32,7 +34,7 @@ class Psd(Result):
     noverlap: int
     n_segments: int
     window: str = "hann"
-    detrend: str = "constant"
+    detrend: str = "record mean"
 
     @property
     def resolution_hz(self) -> float:
@@ -68,18 +70,20 @@ def welch_psd(
     step = nperseg - noverlap
     n_seg = (n - noverlap) // step
     group = max(1, (chunk - noverlap) // step)
+    mean = source_mean(source, chunk)
     acc = np.zeros(nperseg // 2 + 1)
     freq = np.zeros(0)
     for k0 in range(0, n_seg, group):
         k1 = min(n_seg, k0 + group)
         a = k0 * step
         b = (k1 - 1) * step + nperseg
-        block = np.asarray(source[a:b], dtype=np.float64)
+        block = np.array(source[a:b], dtype=np.float64, copy=True)  # never touch the input
+        block -= mean
         if scale != 1.0:
-            block = block * scale
+            block *= scale
         freq, p = welch(
             block, fs=fs_hz, window="hann", nperseg=nperseg, noverlap=noverlap,
-            detrend="constant", scaling="density", return_onesided=True, average="mean",
+            detrend=False, scaling="density", return_onesided=True, average="mean",
         )
         acc += p * (k1 - k0)
     return Psd(

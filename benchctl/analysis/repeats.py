@@ -32,13 +32,17 @@ from benchctl.timing import PAYLOAD_BITS_PER_FRAME
 
 
 def change_indices(
-    source: SampleSource, chunk: int = DEFAULT_CHUNK, max_keep: int | None = None
+    source: SampleSource,
+    chunk: int = DEFAULT_CHUNK,
+    max_keep: int | None = None,
+    torn_idx: np.ndarray | None = None,
 ) -> tuple[np.ndarray, int, tuple[np.ndarray, np.ndarray]]:
     """Change indices (first sample of every run after the first) and the run-length histogram.
 
     Returns ``(indices, total changes, (lengths, counts))``. ``indices`` holds every change, or
     every s-th one (s = ⌈len/max_keep⌉) when ``max_keep`` is given and the record is long; the
-    histogram always counts every complete run. Torn samples are repaired first.
+    histogram always counts every complete run. Torn samples are repaired first
+    (``torn_idx``: precomputed :func:`benchctl.analysis.torn.torn_indices`).
     """
     n = len(source)
     stride = 1 if max_keep is None or n <= max_keep else -(-n // max_keep)
@@ -49,7 +53,7 @@ def change_indices(
     for a in range(0, n, chunk):
         lo = max(0, a - 64)
         end = min(a + chunk, n)
-        raw, mask = masked_window(source, lo, end)
+        raw, mask = masked_window(source, lo, end, torn_idx)
         block = repair(raw, mask)
         j0 = max(a, 1)
         cur = block[j0 - lo : end - lo]

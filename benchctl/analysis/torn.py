@@ -33,7 +33,8 @@ JUMP_MAX_LSB = 384
 
 def torn_mask(samples: np.ndarray) -> np.ndarray:
     """Boolean mask of torn samples in an integer LSB array (rule in the module docstring)."""
-    v = np.asarray(samples).astype(np.int64)
+    v = np.asarray(samples)
+    v = v.astype(np.int32) if v.dtype.itemsize <= 2 else v.astype(np.int64)
     out = np.zeros(v.size, dtype=bool)
     if v.size < 3:
         return out
@@ -61,8 +62,19 @@ def repair(samples: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return out
 
 
-def masked_window(source: SampleSource, start: int, stop: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(samples, torn mask)`` of ``source[start:stop]`` classified with full context."""
+def masked_window(
+    source: SampleSource, start: int, stop: int, torn_idx: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(samples, torn mask)`` of ``source[start:stop]`` classified with full context.
+
+    ``torn_idx``: precomputed sorted torn indices (:func:`torn_indices`) to skip the rule.
+    """
+    if torn_idx is not None:
+        block = np.asarray(source[start:stop])
+        mask = np.zeros(block.size, dtype=bool)
+        a, b = np.searchsorted(torn_idx, [start, stop])
+        mask[torn_idx[a:b] - start] = True
+        return block, mask
     n = len(source)
     lo = max(0, start - HALF_WINDOW)
     hi = min(n, stop + HALF_WINDOW)
@@ -72,11 +84,22 @@ def masked_window(source: SampleSource, start: int, stop: int) -> tuple[np.ndarr
     return block[a : a + (stop - start)], mask[a : a + (stop - start)]
 
 
-class RepairedSource:
-    """Sliceable view of an LSB source with torn samples repaired (see :func:`repair`)."""
+def torn_indices(source: SampleSource, chunk: int = DEFAULT_CHUNK) -> np.ndarray:
+    """Sorted indices (int64) of every torn sample of an LSB source."""
+    n = len(source)
+    out = [np.flatnonzero(masked_window(source, a, min(a + chunk, n))[1]) + a
+           for a in range(0, n, chunk)]
+    return np.concatenate(out) if out else np.zeros(0, dtype=np.int64)
 
-    def __init__(self, source: SampleSource) -> None:
+
+class RepairedSource:
+    """Sliceable view of an LSB source with torn samples repaired (see :func:`repair`).
+
+    ``torn_idx``: precomputed :func:`torn_indices` (else classified on every read)."""
+
+    def __init__(self, source: SampleSource, torn_idx: np.ndarray | None = None) -> None:
         self._src = source
+        self._idx = torn_idx
 
     def __len__(self) -> int:
         return len(self._src)
@@ -84,22 +107,23 @@ class RepairedSource:
     def __getitem__(self, key: slice) -> np.ndarray:
         start, stop, _ = key.indices(len(self._src))
         lo = max(0, start - 64)
-        block, mask = masked_window(self._src, lo, stop)
+        block, mask = masked_window(self._src, lo, stop, self._idx)
         return repair(block, mask)[start - lo :]
 
 
 class TornEventSource:
     """Sliceable 0/1 float series marking torn samples of an LSB source (for Welch)."""
 
-    def __init__(self, source: SampleSource) -> None:
+    def __init__(self, source: SampleSource, torn_idx: np.ndarray | None = None) -> None:
         self._src = source
+        self._idx = torn_idx
 
     def __len__(self) -> int:
         return len(self._src)
 
     def __getitem__(self, key: slice) -> np.ndarray:
         start, stop, _ = key.indices(len(self._src))
-        return masked_window(self._src, start, stop)[1].astype(np.float64)
+        return masked_window(self._src, start, stop, self._idx)[1].astype(np.float64)
 
 
 @dataclass(frozen=True)
@@ -114,10 +138,22 @@ class TornReads(Result):
 
 
 def detect_torn(
-    source: SampleSource, frame_rate_hz: float | None = None, chunk: int = DEFAULT_CHUNK
+    source: SampleSource,
+    frame_rate_hz: float | None = None,
+    chunk: int = DEFAULT_CHUNK,
+    torn_idx: np.ndarray | None = None,
 ) -> TornReads:
-    """Count torn reads in integer LSB samples; ``frame_rate_hz`` (MCU frames/s) gives ``per_s``."""
+    """Count torn reads in integer LSB samples; ``frame_rate_hz`` (MCU frames/s) gives ``per_s``.
+
+    ``torn_idx``: precomputed :func:`torn_indices` (then ``source`` is only measured)."""
     n = len(source)
+    if torn_idx is not None:
+        pf = torn_idx.size / n if n else 0.0
+        return TornReads(
+            count=int(torn_idx.size), n_samples=n, per_frame=pf,
+            per_s=pf * frame_rate_hz if frame_rate_hz else None,
+            indices=torn_idx[:MAX_INDICES].copy(),
+        )
     count = 0
     idx: list[np.ndarray] = []
     kept = 0
