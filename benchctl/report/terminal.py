@@ -12,7 +12,7 @@ from benchctl.report.model import CampaignReport
 
 #: Columns shown in the terminal (the rest are in summary.csv / report.json).
 TERMINAL_KEYS = ("index", "run_id", "status", "set.odr_hz", "set.usart_baud", "set.axis",
-                 "frames", "repeats", "update_rate", "peak_spacing", "predicted_beat",
+                 "frames", "repeats", "update_rate", "peak_spacing", "beat", "predicted_beat",
                  "noise_density", "torn_reads", "sync_losses")
 
 
