@@ -359,3 +359,12 @@ def test_get_device_is_shared_per_key() -> None:
     a = get_device("sim://k?seed=1")
     assert get_device("sim://k?seed=1") is a
     assert get_device("sim://k?seed=2") is not a
+
+
+def test_unconfirmed_switch_to_default_baud_counts_a_fallback() -> None:
+    ser = open_sim("sim://x", timeout=1.0)
+    assert cmd(ser, "BAUD 115200") == "OK 115200 BRR=0x0271"
+    ser.write(b"PI")  # a partial line at the switch instant is dropped at the fallback
+    assert ser.read(1) == b"" and ser.read(1) == b"" and ser.read(1) == b""
+    assert cmd(ser, "PING") == "OK PONG"
+    assert stat(ser)["BAUDFB"] == "1"

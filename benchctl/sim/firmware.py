@@ -201,12 +201,18 @@ class Firmware:
             t_sw, brr = self._switch
             self._switch = None
             self.brr = brr
-            if brr != self.default_brr:
-                self._fallback_at = t_sw + self.mcu.baud_confirm_timeout_s
+            self._fallback_at = t_sw + self.mcu.baud_confirm_timeout_s
+            self._clear_line()  # a partial line received at the old rate is dropped
         elif self._fallback_at is not None and self._fallback_at <= t:
             self._fallback_at = None
             self.brr = self.default_brr
             self.counters.baudfb += 1
+            self._clear_line()
+
+    def _clear_line(self) -> None:
+        self._line.clear()
+        self._line_len = 0
+        self._line_bad = False
 
     # --- output --------------------------------------------------------------------------
     def _byte_step(self) -> tuple[float, float]:
@@ -235,9 +241,7 @@ class Firmware:
             return
         if b == 0x0A:
             line, too_long, bad = bytes(self._line), self._line_len > MAX_LINE, self._line_bad
-            self._line.clear()
-            self._line_len = 0
-            self._line_bad = False
+            self._clear_line()
             self._on_line(line, too_long, bad, t)
             return
         self._line_len += 1
