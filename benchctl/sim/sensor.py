@@ -227,11 +227,7 @@ class Adxl346Model:
         ep = self.epoch
         assert ep is not None
         n_now = int(ep.index_at(np.array([t]))[0])
-        if n_now >= 0:
-            ep.t_start = t
-            self._valid_from = n_now + 1
-        else:
-            self._valid_from = 0
+        self._valid_from = max(n_now + 1, 0)
 
     def _new_epoch(self, t: float, wake_s: float) -> None:
         self._epoch_count += 1
