@@ -245,15 +245,21 @@ def analyse_file(path: str, settings_override: dict[str, Any] | None = None,
                                if k.startswith("version_")})
     if run.status != "complete":
         return base
-    decoded = decode_and_verify(p, run.n_samples, decode_workers)
     settings = (campaign_analysis_section(run.campaign_yaml) if settings_override is None
                 else settings_override)
-    report = analyse_run(base, run, decoded, settings)
-    del decoded
-    if render and report.ok:
-        from benchctl.report.plots import run_svgs
+    try:
+        decoded = decode_and_verify(p, run.n_samples, decode_workers)
+        report = analyse_run(base, run, decoded, settings)
+        del decoded
+        if render and report.ok:
+            from benchctl.report.plots import run_svgs
 
-        report.svgs = run_svgs(report)  # rendered here: in parallel, in the worker
+            report.svgs = run_svgs(report)  # rendered here: in parallel, in the worker
+    except (OSError, ValueError, KeyError, RuntimeError, ArithmeticError) as exc:
+        # a damaged dataset or data the analysis cannot handle: this run is listed as not
+        # analysed (with the reason) and the others are still reported
+        base.error = f"not analysed: {type(exc).__name__}: {' '.join(str(exc).split())[:300]}"
+        return base
     return report
 
 

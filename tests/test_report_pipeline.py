@@ -116,3 +116,15 @@ def test_two_process_decode_equals_one_pass(tmp_path: Path, monkeypatch,
     assert two.check == one.check
     assert two.matches_stored is (glitch_at is None)
     assert (ref.stats.sync_losses > 0) is (glitch_at is not None)
+
+
+def test_damaged_raw_dataset_is_listed_not_raised(tmp_path: Path, monkeypatch) -> None:
+    p = make_run_file(tmp_path / "0000_a.h5", n_frames=5000)
+
+    def broken(*_a, **_k):
+        raise OSError("Can't read data (inflate() failed)")
+
+    monkeypatch.setattr(pipeline, "decode_and_verify", broken)
+    rep = pipeline.analyse_file(str(p), {})
+    assert not rep.ok and rep.status == "complete"
+    assert rep.error == "not analysed: OSError: Can't read data (inflate() failed)"

@@ -73,7 +73,8 @@ def failures_table(report: CampaignReport) -> Table:
     """Failed, aborted and unreadable runs with their error text."""
     cols = [Column("index", "index"), Column("run_id", "run_id"), Column("status", "status"),
             Column("file", "file"), Column("error", "error")]
-    rows = [{"index": r.index, "run_id": r.run_id, "status": r.status, "file": r.path,
+    rows = [{"index": r.index, "run_id": r.run_id,
+             "status": "not analysed" if r.status == "complete" else r.status, "file": r.path,
              "error": r.error or ""} for r in report.bad_runs]
     return Table(cols, rows)
 
