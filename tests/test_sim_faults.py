@@ -207,3 +207,26 @@ def test_bytes_do_not_depend_on_read_chunking() -> None:
     big = grab([65536])
     assert grab([1, 7, 300, 4096, 2]) == big
     assert grab([3]) == big
+
+
+def test_sensor_failure_mid_stream_ends_with_status_error() -> None:
+    ser = open_sim("sim://e?fault.sensor_fail_at=0.5", timeout=1.0)
+    cmd(ser, "ODR 3200")
+    cmd(ser, "AXIS Z")  # 1 g: a data word of 0x0000 would mean "read after the failure"
+    assert cmd(ser, "STREAM 10") == "OK STREAM 10"  # before the failure: a normal stream
+    ser.read(30)
+    assert ser.read_until(b"\n").strip().endswith(b"STATUS=DONE")
+    ser.write(b"STREAM 0\n")
+    data = bytearray()
+    while chunk := ser.read(65536):
+        data += chunk
+    end = data[data.index(b"END "):].decode().split("\r\n")[0]
+    f = dict(kv.split("=") for kv in end.split()[1:])
+    assert f["STATUS"] == "ERROR"
+    body = data[len(b"OK STREAM 0\r\n"):data.index(b"END ")]
+    assert len(body) == 3 * int(f["FRAMES"])
+    assert body[-3] == 0xCC and (body[-2], body[-1]) != (0, 0)  # read before the failure
+    assert 1000 < int(f["FRAMES"]) < 1800  # ~0.5 s at 3459 frames/s, minus the setup
+    s = dict(kv.split("=") for kv in cmd(ser, "STAT?").split()[1:])
+    assert s["SENSOR"] == "MISSING"
+    assert cmd(ser, "STREAM 5").startswith("ERR 105")

@@ -66,6 +66,7 @@ class SimDevice:
         self.resets = 0
         self._reset_after = faults.reset_after
         self._reset_at = faults.reset_at
+        self._sensor_fail_at = faults.sensor_fail_at
         self._disconnect_after = faults.disconnect_after
         self.disconnected = False
         self.connection = 0
@@ -96,6 +97,8 @@ class SimDevice:
         t = self.fw.next_event_time()
         if self._reset_at is not None:
             t = min(t, self._reset_at)
+        if self._sensor_fail_at is not None:
+            t = min(t, self._sensor_fail_at)
         return t
 
     def advance(self, t: float) -> None:
@@ -110,6 +113,9 @@ class SimDevice:
             if self._reset_at is not None and self._reset_at <= te:
                 self._reset_at = None
                 self._device_reset(te)
+            elif self._sensor_fail_at is not None and self._sensor_fail_at <= te:
+                self._sensor_fail_at = None
+                self.fw.sensor_failed(te)
             else:
                 self.fw.advance_events(te)
         self._materialize(t)

@@ -44,6 +44,9 @@ class FaultConfig(BaseModel):
         0.0, gt=-50, lt=50, description="MCU clock error, % (5 -> every MCU rate is 5 % fast)"
     )
     sensor_missing: bool = Field(False, description="no sensor on SPI: DEVID and data read 0x00")
+    sensor_fail_at: float | None = Field(
+        None, ge=0, description="the sensor stops answering at this device time, s (one-shot)"
+    )
 
     @field_validator("garbage_len", mode="before")
     @classmethod

@@ -54,6 +54,7 @@ class StreamSeg:
     stop_frames: int | None = None
     pos: int = 0  # stream bytes already handed to the wire
     busy: int = 0  # command lines ignored during the stream
+    error: bool = False  # the sensor stopped answering (STATUS=ERROR)
 
     def n_final(self) -> int | None:
         """Frames this stream will send (None: unbounded so far)."""
@@ -477,6 +478,19 @@ class Firmware:
         self.out.append(seg)
         return seg
 
+    def sensor_failed(self, t: float) -> None:
+        """The sensor stops answering at t (s): a running stream ends with STATUS=ERROR after
+        the frames whose SPI read had started (their data was read before the failure)."""
+        seg = self.stream
+        if seg is not None and t < seg.end_time():
+            n = seg.engine.frames_started_by(t)
+            if seg.n_final() is None or n < seg.n_final():  # type: ignore[operator]
+                seg.stop_frames = n
+                seg.error = True
+            if n * 3 > seg.pos:
+                seg.engine.stream_bytes(seg.pos, 3 * n)  # read before the failure
+        self.sensor.present = False
+
     def _stop(self, args: list[str], t: float) -> str:
         return "OK"
 
@@ -487,7 +501,7 @@ class Firmware:
         t_end = seg.end_time()
         ft = seg.engine.ft
         done = seg.stop_frames is None or (seg.n_req and seg.stop_frames >= seg.n_req)
-        status = "DONE" if done else "STOPPED"
+        status = "ERROR" if seg.error else "DONE" if done else "STOPPED"
         self.counters.frames += n
         self.stream = None
         self.tx_free = max(self.tx_free, t_end)
