@@ -67,6 +67,15 @@ def test_quick_stream_frames_and_chunking() -> None:
     assert quick_stream(None, n_frames=5000, seed=4, **KW) != raw
 
 
+def test_first_sample_discarded_and_phase_random() -> None:
+    phases = []
+    for seed in range(24):
+        tr = quick_truth(None, n_frames=50, seed=seed, **KW)
+        assert tr.n_lo.min() >= 1 and tr.n_hi.min() >= 1  # update 0 is never streamed
+        phases.append(tr.phase)
+    assert np.std(phases) > 0.2  # uniform on [0, 1): std 0.29
+
+
 def test_quick_truth_matches_timing_formulas() -> None:
     tr = quick_truth(PAPER_BENCH, n_frames=2000, **KW)
     pred = timing.predict(PAPER_BENCH.profile, 3200, 103600, 2.25e6, "pair", "tc")

@@ -66,6 +66,12 @@ class SimMcuConfig(_Strict):
     command_latency_s: float = Field(
         50e-6, ge=0, description="LF received -> first reply byte starts, s"
     )
+    first_sample_wait_periods: float = Field(
+        20 / 9,
+        ge=0,
+        description="after Measure a stream starts no earlier than wakeup_s + this many nominal "
+        "ODR periods (sample 1 is there even with a 10 % slow sensor clock)",
+    )
 
 
 class SimHostConfig(_Strict):

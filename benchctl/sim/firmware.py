@@ -471,7 +471,7 @@ class Firmware:
         read_mode = "pair" if c.read_mode == "PAIR" else "burst"
         pacing = "tc" if c.pacing == "TC" else "b2b"
         ft = frame_timing(self.mcu, self.brr, c.spi_hz, read_mode, pacing, self.clock_factor)
-        ts = max(t, self.sensor.first_valid_time())
+        ts = max(t, self._first_sample_time())
         seg = StreamSeg(StreamEngine(self.sensor, c.axis.lower(), ft, ts), n, self.device_baud(),
                         self.brr)
         self.stream = seg
@@ -490,6 +490,17 @@ class Firmware:
             if n * 3 > seg.pos:
                 seg.engine.stream_bytes(seg.pos, 3 * n)  # read before the failure
         self.sensor.present = False
+
+    def _first_sample_time(self) -> float:
+        """Earliest stream start (s): the firmware discards the first sample after Measure by
+        waiting ``wakeup_s + first_sample_wait_periods`` nominal ODR periods after entering
+        Measure (not synchronised to the update, so the frame/update phase stays random)."""
+        ep = self.sensor.epoch
+        if ep is None:
+            return float("-inf")
+        period = 1.0 / ax.RATE_CODES[self.sensor.rate_code]
+        wait = self.sim.sensor.wakeup_s + self.sim.mcu.first_sample_wait_periods * period
+        return ep.t_start + wait
 
     def _stop(self, args: list[str], t: float) -> str:
         return "OK"

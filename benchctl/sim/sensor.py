@@ -249,13 +249,6 @@ class Adxl346Model:
         self._valid_from = 0
 
     # --- data ----------------------------------------------------------------------------
-    def first_valid_time(self) -> float:
-        """Time (s) of update index 1 of the current epoch (the firmware discards index 0)."""
-        if self.epoch is None:
-            return float("-inf")
-        ep = self.epoch
-        return ep.t0 + (self._valid_from + 1) / ep.f_update_hz
-
     def words(self, axis: str, n: np.ndarray) -> np.ndarray:
         """16-bit register words (uint16 as int64) at update indices ``n`` (>= 0)."""
         ep = self.epoch
