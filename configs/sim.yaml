@@ -37,6 +37,7 @@ simulator:
       z: {white_ug_rthz: 430.0}
   mcu:
     command_latency_s: 5.0e-5
+    mismatch_framing_error_p: 0.5
     first_sample_wait_periods: 2.2222222222222223  # 20/9: sample 1 is there even 10 % slow
   host:
     byte_bits: 10.0

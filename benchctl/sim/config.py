@@ -66,6 +66,10 @@ class SimMcuConfig(_Strict):
     command_latency_s: float = Field(
         50e-6, ge=0, description="LF received -> first reply byte starts, s"
     )
+    mismatch_framing_error_p: float = Field(
+        0.5, ge=0, lt=1, description="host byte at an incompatible baud: framing-error "
+        "probability (else a random byte reaches the parser)"
+    )
     first_sample_wait_periods: float = Field(
         20 / 9,
         ge=0,

@@ -54,7 +54,7 @@ class SimDevice:
         self.sensor = Adxl346Model(sim.sensor, factor, seed, present=not faults.sensor_missing)
         self.fw = Firmware(bench.profile, sim, self.sensor, faults.clock_factor)
         self.out_faults = OutputFaults(faults, seed)
-        self.in_garbler = InputGarbler(seed)
+        self.in_garbler = InputGarbler(seed, sim.mcu.mismatch_framing_error_p)
         self._wall0 = time.monotonic()
         self._now = 0.0
         self._t_done = 0.0  # everything up to here has been moved to the wire / buffer

@@ -164,15 +164,13 @@ class OutputFaults:
 class InputGarbler:
     """Host->device bytes at an incompatible baud: framing errors or wrong values (seeded)."""
 
-    #: Probability that a mismatched byte is flagged as a framing error (and discarded).
-    FRAMING_ERROR_P = 0.5
-
-    def __init__(self, seed: int) -> None:
+    def __init__(self, seed: int, framing_error_p: float = 0.5) -> None:
         self._rng = np.random.default_rng([seed, 0x1A])
+        self.p = framing_error_p  # probability a mismatched byte is a framing error
 
     def garble(self, byte: int) -> int | None:
         """The byte the device's USART delivers, or None for a framing error."""
         u = float(self._rng.random())
-        if u < self.FRAMING_ERROR_P:
+        if u < self.p:
             return None
-        return int((u - self.FRAMING_ERROR_P) / (1 - self.FRAMING_ERROR_P) * 256) & 0xFF
+        return min(int((u - self.p) / (1 - self.p) * 256), 255)
