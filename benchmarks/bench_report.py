@@ -27,6 +27,7 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 OUT = HERE / "out"
 SAMPLES_PER_S = 3200
+TORN_FRACTION = 0.013
 TARGET_S = 60.0
 TARGET_RSS_GB = 4.0
 
@@ -52,16 +53,19 @@ def ensure_run(hours: float) -> Path:
     n_frames = round(hours * 3600 * SAMPLES_PER_S)
     root = OUT / f"report_{hours:g}h"
     marker = root / "done.json"
-    if marker.exists() and json.loads(marker.read_text())["n_frames"] == n_frames:
+    key = {"n_frames": n_frames, "torn_fraction": TORN_FRACTION}
+    if marker.exists() and json.loads(marker.read_text()) == key:
         return root
     import shutil
 
     shutil.rmtree(root, ignore_errors=True)
     t0 = time.perf_counter()
     print(f"generating {hours:g} h run ({n_frames / 1e6:.1f} M frames) …", flush=True)
-    make_results_dir(root, [{"n_frames": n_frames, "odr_hz": 3200.0, "baud": 105000}],
-                     campaign="bench")
-    marker.write_text(json.dumps({"n_frames": n_frames}))
+    # torn reads at the rate the simulated paper bench shows (~1.3 % of updates), so the
+    # torn-event spectrum (beat measurement) is part of the measured work
+    make_results_dir(root, [{"n_frames": n_frames, "odr_hz": 3200.0, "baud": 105000,
+                             "torn_fraction": TORN_FRACTION}], campaign="bench")
+    marker.write_text(json.dumps(key))
     print(f"  generated in {time.perf_counter() - t0:.0f} s", flush=True)
     return root
 

@@ -40,14 +40,24 @@ def campaign_text(name: str = "synthetic", analysis: str = "", limits: str = "")
 
 
 def synth_frames(n_frames: int, *, frame_rate: float, update_rate: float, noise_lsb: float,
-                 seed: int = 0, start: int = 0) -> np.ndarray:
-    """int16 samples (LSB) of frames ``start .. start+n_frames`` (sample-and-hold of updates)."""
+                 seed: int = 0, start: int = 0, torn_fraction: float = 0.0) -> np.ndarray:
+    """int16 samples (LSB) of frames ``start .. start+n_frames`` (sample-and-hold of updates).
+
+    ``torn_fraction``: share of update changes read torn (pair reads: high byte of the new
+    update, low byte of the old one), like an update landing between the two SPI reads.
+    """
     rng = np.random.default_rng([seed, start])
     t = (start + np.arange(n_frames)) / frame_rate
     upd = np.floor(t * update_rate).astype(np.int64)
     first, last = int(upd[0]), int(upd[-1])
     vals = np.round(rng.standard_normal(last - first + 1) * noise_lsb).astype(np.int16)
-    return vals[upd - first]
+    out = vals[upd - first]
+    if torn_fraction > 0:
+        ch = np.flatnonzero(np.diff(upd)) + 1
+        ch = ch[rng.random(ch.size) < torn_fraction]
+        u = out.view(np.uint16)
+        u[ch] = (u[ch] & 0xFF00) | (u[ch - 1] & 0x00FF)
+    return out
 
 
 def frames_to_raw(samples: np.ndarray) -> np.ndarray:
@@ -65,7 +75,7 @@ def make_run_file(path: Path, *, n_frames: int, odr_hz: float = 3200.0, baud: in
                   noise_ug_rthz: float = 290.0, campaign: str = "synthetic",
                   text: str | None = None, status: str = "complete", error: str | None = None,
                   bench: BenchConfig | None = None, seed: int = 0,
-                  corrupt_sample: int | None = None) -> Path:
+                  corrupt_sample: int | None = None, torn_fraction: float = 0.0) -> Path:
     """Write one run file; returns its path. ``corrupt_sample`` alters one stored sample."""
     bench = bench or PAPER_BENCH
     spec = RunSpec(run_id=run_id or f"r{index:03d}", campaign=campaign, index=index,
@@ -79,7 +89,7 @@ def make_run_file(path: Path, *, n_frames: int, odr_hz: float = 3200.0, baud: in
         n = min(BLOCK, n_frames - s)
         samples[s:s + n] = synth_frames(n, frame_rate=pred.frame_rate_hz,
                                         update_rate=pred.update_rate_hz, noise_lsb=sigma_lsb,
-                                        seed=seed, start=s)
+                                        seed=seed, start=s, torn_fraction=torn_fraction)
     raw = np.empty(3 * n_frames, np.uint8)
     for s in range(0, n_frames, BLOCK):
         raw[3 * s:3 * (s + min(BLOCK, n_frames - s))] = frames_to_raw(samples[s:s + BLOCK])
@@ -132,3 +142,18 @@ def test_synthetic_frames_hold_each_update_for_the_predicted_repeats() -> None:
     assert abs(200000 / (changes + 1) / pred.repeats - 1) < 0.02
     raw = frames_to_raw(s[:5])
     assert raw[0] == 0xCC and raw.size == 15
+
+
+def test_synthetic_torn_reads_are_detected() -> None:
+    from benchctl.analysis import detect_torn
+
+    kw = {"frame_rate": 3151.8, "update_rate": 3110.4, "noise_lsb": 3.0}
+    clean = synth_frames(100_000, **kw)
+    torn = synth_frames(100_000, **kw, torn_fraction=0.02)
+    # a mixed value is visible (±256 LSB) when the two updates differ in the high byte
+    visible = np.flatnonzero(np.abs(torn.astype(int) - clean.astype(int)) >= 128)
+    assert visible.size > 100
+    assert detect_torn(clean).count == 0
+    found = detect_torn(torn)
+    assert found.count == visible.size
+    np.testing.assert_array_equal(found.indices, visible)
