@@ -233,8 +233,11 @@ class Firmware:
 
     # --- input ---------------------------------------------------------------------------
     def rx_error(self) -> None:
-        """A byte arrived with a framing/noise error (USART SR.FE/NE): counted, discarded."""
+        """A byte arrived with a framing/noise error (USART SR.FE/NE): counted in RXERR, and it
+        poisons the current line (answered ``ERR 101`` at its LF), as the firmware does."""
         self.counters.rxerr += 1
+        self._line_len += 1
+        self._line_bad = True
 
     def rx_byte(self, b: int, t: float) -> None:
         """One byte delivered by the USART at time t (s)."""
