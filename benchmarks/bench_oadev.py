@@ -59,7 +59,7 @@ def main() -> int:
         taus = ms / fs
 
         def ours(ms: np.ndarray = ms) -> np.ndarray:
-            x = phase_from_samples(y, fs)
+            x = phase_from_samples(y, fs, backend=args.backend)
             return np.sqrt(oadev_from_phase(x, fs, ms, args.backend))
 
         def theirs(taus: np.ndarray = taus) -> np.ndarray:

@@ -84,7 +84,26 @@ def _make_numba() -> Callable[[np.ndarray, int], float] | None:
     return ssq_numba  # type: ignore[no-any-return]
 
 
+def _make_phase() -> Callable[..., None] | None:
+    try:
+        import numba
+    except ImportError:
+        return None
+
+    @numba.njit(cache=True, nogil=True)
+    def phase_numba(
+        block: np.ndarray, scale: float, mean: float, dt: float, out: np.ndarray, x0: float
+    ) -> None:  # pragma: no cover - compiled
+        acc = x0
+        for i in range(block.shape[0]):
+            acc += (block[i] * scale - mean) * dt
+            out[i] = acc
+
+    return phase_numba  # type: ignore[no-any-return]
+
+
 ssq_numba = _make_numba()
+phase_numba = _make_phase()
 HAVE_NUMBA = ssq_numba is not None
 
 

@@ -18,6 +18,8 @@ type by the lag-1 autocorrelation method (Riley & Greenhall 2004) on the non-ove
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Literal
 
@@ -25,7 +27,7 @@ import numpy as np
 from scipy.stats import chi2
 
 from benchctl.analysis._base import DEFAULT_CHUNK, Result, SampleSource, iter_blocks, source_mean
-from benchctl.analysis._oadev_kernel import ssq
+from benchctl.analysis._oadev_kernel import HAVE_NUMBA, phase_numba, ssq
 
 TauGridKind = Literal["octave", "decade", "dense"]
 
@@ -63,7 +65,11 @@ def tau_grid(
 
 
 def phase_from_samples(
-    source: SampleSource, fs_hz: float, scale: float = 1.0, chunk: int = DEFAULT_CHUNK
+    source: SampleSource,
+    fs_hz: float,
+    scale: float = 1.0,
+    chunk: int = DEFAULT_CHUNK,
+    backend: str = "auto",
 ) -> np.ndarray:
     """Phase ``x`` (N+1 points, units g·s): cumulative sum of ``scale·y - mean`` divided by fs.
 
@@ -76,6 +82,9 @@ def phase_from_samples(
     dt = 1.0 / fs_hz
     for a, block in iter_blocks(source, chunk):
         seg = x[a + 1 : a + 1 + block.size]
+        if phase_numba is not None and backend != "numpy":
+            phase_numba(block, float(scale), float(mean), dt, seg, float(x[a]))  # one fused pass
+            continue
         np.multiply(block, scale, out=seg, casting="unsafe")
         seg -= mean
         np.cumsum(seg, out=seg)
@@ -156,15 +165,28 @@ class AllanResult(Result):
 
 
 def oadev_from_phase(
-    x: np.ndarray, fs_hz: float, ms: np.ndarray, backend: str = "auto"
+    x: np.ndarray, fs_hz: float, ms: np.ndarray, backend: str = "auto", workers: int | None = None
 ) -> np.ndarray:
-    """AVAR (g²) at averaging factors ``ms`` from a phase array (see :func:`phase_from_samples`)."""
-    out = np.empty(len(ms))
-    for k, m in enumerate(ms):
-        m = int(m)
+    """AVAR (g²) at averaging factors ``ms`` from a phase array (see :func:`phase_from_samples`).
+
+    With the numba kernel (which releases the GIL) the τ values are spread over ``workers``
+    threads (default: up to 2 CPUs); the numbers do not depend on it.
+    """
+    ms = [int(m) for m in ms]
+
+    def one(m: int) -> float:
         n = x.shape[0] - 2 * m
-        out[k] = ssq(x, m, backend) / (2.0 * n) / (m / fs_hz) ** 2 if n > 0 else np.nan
-    return out
+        return ssq(x, m, backend) / (2.0 * n) / (m / fs_hz) ** 2 if n > 0 else float("nan")
+
+    threads = workers if workers is not None else min(2, os.cpu_count() or 1)
+    if threads > 1 and HAVE_NUMBA and backend != "numpy" and len(ms) > 1:
+        order = sorted(range(len(ms)), key=lambda k: ms[k])  # similar costs; keep it simple
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            vals = list(pool.map(lambda k: one(ms[k]), order))
+        out = np.empty(len(ms))
+        out[order] = vals
+        return out
+    return np.array([one(m) for m in ms], dtype=float)
 
 
 def allan(
@@ -193,7 +215,7 @@ def allan(
         ms = np.asarray(ms, dtype=np.int64)
         ms = ms[(ms >= 1) & (ms <= (n - 1) // 2)]
         grid_name = "explicit"
-    x = phase_from_samples(source, fs_hz, scale, chunk)
+    x = phase_from_samples(source, fs_hz, scale, chunk, backend)
     avar = oadev_from_phase(x, fs_hz, ms, backend)
     alphas = np.zeros(len(ms), dtype=np.int64)
     edf = np.zeros(len(ms))
