@@ -243,6 +243,8 @@ def load_yaml(path: Path | str, *, what: str = "a mapping") -> LoadedYaml:
         mark = exc.problem_mark or exc.context_mark
         line, col = (mark.line + 1, mark.column + 1) if mark else (1, 1)
         problem = _one_line(exc.problem or exc.context or "invalid YAML")
+        if "nesting depth" in problem:  # PyYAML >= 6.0.4 limits nesting itself
+            raise ConfigError(f"{name}:{line}:{col}: YAML nesting too deep") from None
         kind = "YAML error" if isinstance(exc, yaml.constructor.ConstructorError) else (
             "YAML syntax error"
         )

@@ -177,7 +177,8 @@ def test_referenced_bench_error_names_bench_file(
         (b"just text\n", r":1:1: top level is a single value"),
         (b"name: x\n\xff\xfe\x00\n", r":2:1: not UTF-8 text"),
         (b"name: x\ndescription: \x00\x01\n", r":2:14: YAML syntax error: unacceptable character"),
-        (b"a: " + b"[" * 3000 + b"]" * 3000 + b"\n", r":1:1: YAML nesting too deep"),
+        # PyYAML < 6.0.4 recurses (reported at 1:1); 6.0.4+ stops at its own depth limit.
+        (b"a: " + b"[" * 3000 + b"]" * 3000 + b"\n", r":1:\d+: YAML nesting too deep$"),
         (b"name: !!python/object/apply:os.system [ls]\n", r":1:7: YAML error: could not"),
         (b"name: x\nseed: " + b"9" * 5000 + b"\n", r":2:7: YAML error: cannot read this value"),
         (b"name: demo\nsweep: {odr_hz: 25, usart_baud: 1e400, axis: y}\ncapture: {frames: 1}\n",
@@ -240,8 +241,10 @@ def test_deep_nesting_subprocess(tmp_path: Path, libyaml: bool) -> None:
     )
     assert proc.returncode == 2, proc.stderr
     assert proc.stdout == ""
+    assert re.fullmatch(re.escape(str(deep)) + r":1:\d+: YAML nesting too deep",
+                        lines_of(proc.stderr)[0])
     assert lines_of(proc.stderr) == [
-        f"{deep}:1:1: YAML nesting too deep",
+        lines_of(proc.stderr)[0],
         lines_of(proc.stderr)[1],
         f"{ctrl}:2:14: YAML syntax error: unacceptable character #x0001 (expected printable text)",
     ]
