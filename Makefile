@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 BENCHCTL := $(VENV)/bin/benchctl
 PYTEST_ARGS ?=
 
-.PHONY: venv demo test lint clean
+.PHONY: venv demo test lint bench clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -29,6 +29,13 @@ test: venv lint
 
 lint: venv
 	$(VENV)/bin/ruff check benchctl tests benchmarks
+
+## Performance benchmarks (each prints ratios against a baseline measured in the same run).
+bench: venv
+	$(PY) benchmarks/bench_sim.py
+	$(PY) benchmarks/bench_capture.py
+	$(PY) benchmarks/bench_oadev.py
+	$(PY) benchmarks/bench_report.py
 
 clean:
 	rm -rf $(VENV) results firmware/build benchmarks/out
