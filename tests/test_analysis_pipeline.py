@@ -73,7 +73,7 @@ def test_analyze_samples_on_real_mpu6050() -> None:
 
 
 def _sim(odr: float, baud: float, n: int, seed: int = 5):  # type: ignore[no-untyped-def]
-    sim = pytest.importorskip("benchctl.sim")
+    from benchctl import sim
     bench = BenchConfig(**yaml.safe_load(PAPER.read_text()))
     kw = dict(odr_hz=odr, usart_baud=baud, spi_hz=2.25e6, axis="y", n_frames=n, seed=seed)
     raw = np.frombuffer(sim.quick_stream(bench, **kw), dtype=np.uint8).reshape(-1, 3)

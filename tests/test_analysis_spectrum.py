@@ -106,7 +106,7 @@ def test_no_comb_in_unrelated_lines() -> None:
 
 
 def _beat_run(baud: float, n: int):  # type: ignore[no-untyped-def]
-    sim = pytest.importorskip("benchctl.sim")
+    from benchctl import sim
     bench = BenchConfig(**yaml.safe_load(PAPER.read_text()))
     kw = dict(odr_hz=3200, usart_baud=baud, spi_hz=2.25e6, axis="y", n_frames=n, seed=7)
     raw = np.frombuffer(sim.quick_stream(bench, **kw), dtype=np.uint8).reshape(-1, 3)

@@ -19,12 +19,11 @@ import yaml
 from benchctl.bench import BenchConfig, PortConfig
 from benchctl.capture import capture_run
 from benchctl.device import Device, DeviceError, DeviceTimeout, SensorMissing
+from benchctl.errors import BenchUnavailable
 from benchctl.protocol import decode_frames
 from benchctl.spec import CaptureSpec, RunSpec
 from benchctl.store import RunContext, read_run, run_file_is_complete, write_run
 from benchctl.transport import open_port
-
-pytest.importorskip("benchctl.sim.protocol_sim")
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "configs" / "paper_bench.yaml"
@@ -266,8 +265,9 @@ def test_realtime_stream_is_bounded() -> None:
 
 def test_port_url_error_is_one_line() -> None:
     bench = BenchConfig(port=PortConfig(url="sim://x?nonsense=1"))
-    with pytest.raises(Exception) as info:
+    with pytest.raises(BenchUnavailable, match="unknown parameter 'nonsense'") as info:
         open_port(bench)
+    assert info.value.exit_code == 3
     assert "\n" not in str(info.value)
 
 

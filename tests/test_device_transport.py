@@ -133,7 +133,6 @@ def test_probe_missing_port_exits_3(tmp_path: Path, capsys) -> None:
 
 
 def test_probe_a_simulated_board() -> None:
-    pytest.importorskip("benchctl.sim.protocol_sim")
     result = CliRunner().invoke(app, ["probe", "--port", "sim://probe_test", "--json"])
     assert result.exit_code == 0, result.output
     import json
@@ -147,7 +146,6 @@ def test_probe_a_simulated_board() -> None:
 
 
 def test_probe_unresponsive_board_exits_3(capsys) -> None:
-    pytest.importorskip("benchctl.sim.protocol_sim")
     from benchctl.cli import main
 
     sys_argv = sys.argv
