@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 import json
-import os
 import random
 import re
 import subprocess
@@ -200,20 +199,25 @@ def test_odd_files(
     assert re.match(re.escape(str(p)) + expected, err), err
 
 
-def test_missing_directory_unreadable(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_missing_directory_unreadable(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
     code, _, err = run_cli(["validate", str(tmp_path / "nope.yaml")], capsys)
     assert code == 2 and err == f"{tmp_path / 'nope.yaml'}: file not found\n"
     code, _, err = run_cli(["validate", str(tmp_path)], capsys)
     assert code == 2 and err == f"{tmp_path}: is a directory (expected a YAML file)\n"
     p = write(tmp_path, VALID)
-    p.chmod(0)
-    try:
-        if os.access(p, os.R_OK):  # running as root: permissions are not enforced
-            pytest.skip("file stays readable (root)")
-        code, _, err = run_cli(["validate", str(p)], capsys)
-        assert code == 2 and err.startswith(f"{p}: cannot read: ")
-    finally:
-        p.chmod(0o644)
+    # An unreadable file, also when running as root (CI), where chmod 0 is not enforced.
+    real_read_bytes = Path.read_bytes
+
+    def denied(self: Path) -> bytes:
+        if self == p:
+            raise PermissionError(13, "Permission denied", str(self))
+        return real_read_bytes(self)
+
+    monkeypatch.setattr(Path, "read_bytes", denied)
+    code, _, err = run_cli(["validate", str(p)], capsys)
+    assert code == 2 and err == f"{p}: cannot read: Permission denied\n"
 
 
 def test_one_line_per_file_mixed(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
