@@ -237,10 +237,10 @@ def peaks_vs_baud_svg(runs: list[RunReport]) -> str | None:
                     my.append(v)
             if mx:
                 ax.plot(mx, my, "o", ms=4, color=color,
-                        label=f"measured peak interval, ODR {odr:g} Hz")
+                        label=f"measured comb spacing / beat, ODR {odr:g} Hz")
         ax.set_xlabel("achieved USART baud [bit/s]")
-        ax.set_ylabel("peak interval [Hz]")
-        ax.set_title("PSD peak interval vs achieved baud")
+        ax.set_ylabel("comb spacing (peak interval) [Hz]")
+        ax.set_title("comb spacing vs achieved baud (sample PSD comb, else torn-event comb)")
         ax.legend(loc="best", fontsize=6)
         return to_svg(fig, fig.get_label())
 
