@@ -8,6 +8,7 @@ from pathlib import Path
 from benchctl.report.metrics import METRICS
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "report.md"
+DOCS = DOC.parent
 
 
 def test_metrics_table_matches_registry() -> None:
@@ -32,3 +33,13 @@ def test_settings_table_matches_the_analysis_model() -> None:
         shown = ("[" + ", ".join(map(str, d)) + "]" if isinstance(d, tuple)
                  else "null" if d is None else str(d))
         assert default == shown, key
+
+
+def test_limit_examples_in_the_docs_use_report_metric_names() -> None:
+    found = [
+        (path.name, name)
+        for path in sorted(DOCS.glob("*.md"))
+        for name in re.findall(r"\{metric: ([A-Za-z0-9_]+)", path.read_text(encoding="utf-8"))
+    ]
+    assert {f for f, _ in found} >= {"campaigns.md", "report.md"}
+    assert [(f, n) for f, n in found if n not in METRICS] == []
