@@ -46,7 +46,7 @@ class Rec:
 
 class FakeBackend:
     """Script per run id: a list of actions per attempt ("ok", "fail", "raise", "abort",
-    "noconnect"); the last action repeats."""
+    "noconnect", "refused"); the last action repeats."""
 
     def __init__(self, script: dict[str, list[str]] | None = None,
                  on_capture: Callable[[RunSpec], None] | None = None) -> None:
@@ -91,6 +91,8 @@ class FakeBackend:
             raise OSError("port vanished")
         if act == "noconnect":
             raise BenchUnavailable("cannot open port sim://x: gone")
+        if act == "refused":
+            raise ConfigError("usart_baud 900: BRR out of range")
         if act == "abort" or should_stop():
             return Rec(spec, "aborted", "stopped")
         if act == "fail":
@@ -209,6 +211,18 @@ def test_permanent_failure_is_recorded_and_the_campaign_goes_on(tmp_path: Path) 
     failed = [e for e in read_journal(tmp_path / "journal.jsonl") if e["event"] == "run_failed"]
     assert failed[0]["attempts"] == 3 and failed[0]["file"] == "runs/0000_r00.attempt3.failed.h5"
     assert not (tmp_path / "runs" / "0000_r00.h5").exists()
+
+
+def test_settings_the_bench_refuses_are_not_retried(tmp_path: Path) -> None:
+    be = FakeBackend({"r00": ["refused", "ok"]})
+    ctx = _ctx(tmp_path, be)
+    out = execute(ctx, _specs(2), [(_bench("a"), be.connect(_bench("a")))])
+    assert out["r00"].status == "failed" and out["r00"].attempts == 1
+    assert out["r00"].reason == "usart_baud 900: BRR out of range"
+    assert be.calls["r00"] == 1 and out["r01"].status == "complete"
+    ev = [e for e in read_journal(tmp_path / "journal.jsonl") if e["run_id"] == "r00"]
+    assert [e["event"] for e in ev] == ["run_start", "run_attempt_failed", "run_failed"]
+    assert ev[1]["retry_in_s"] is None
 
 
 def test_fail_fast_stops_picking_runs(tmp_path: Path) -> None:
