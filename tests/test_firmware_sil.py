@@ -128,8 +128,7 @@ def test_baud_fallback_after_2_s(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_smoke_campaign_runs_on_sil(tmp_path: Path) -> None:
     campaign = REPO / "campaigns" / "smoke.yaml"
-    if not campaign.exists():
-        pytest.skip("campaigns/smoke.yaml not present")
+    assert campaign.is_file(), f"{campaign} is part of the repository"
     with sil_process(tmp_path) as link:
         bench = yaml.safe_load(SIL_BENCH.read_text())
         bench["port"]["url"] = str(link)
