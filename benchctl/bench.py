@@ -22,7 +22,7 @@ class _Strict(BaseModel):
 
 
 class PerAxis(_Strict):
-    """A value per sensor axis."""
+    """A value per sensor axis (in the unit of the field that holds it, e.g. g or LSB)."""
 
     x: float
     y: float
@@ -103,7 +103,7 @@ class BenchConfig(_Strict):
         return self.port.url.replace("{config_dir}", folder)
 
     def host_baud(self) -> int:
-        """Host baud at open (before any baud switch)."""
+        """Host baud at open (before any baud switch), bit/s."""
         return self.port.baudrate or self.profile.mcu.default_baud
 
 

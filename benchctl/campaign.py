@@ -258,7 +258,11 @@ class CaptureSection(CaptureSpec):
 
 
 class Limit(_Strict):
-    """A pass/fail limit for ``benchctl report --check`` (metric names: see docs/analysis.md)."""
+    """A pass/fail limit for ``benchctl report --check`` (metric names: see docs/report.md).
+
+    ``max``/``min`` are in the metric's unit (e.g. µg/√Hz for ``noise_density``, Hz for
+    ``update_rate``).
+    """
 
     metric: str = Field(min_length=1, description="metric name, interpreted by the report")
     axis: AxisValue | None = Field(None, description="sensor axis the limit applies to")

@@ -428,7 +428,8 @@ class Device:
             raise DeviceError(f"cannot set {self.ser.port} to {baud} baud: {exc}") from exc
 
     def recover_baud(self, candidates: list[int]) -> int:
-        """Find the rate the device answers at (host baud first, then ``candidates``)."""
+        """Find the rate (bit/s) the device answers at (host baud first, then ``candidates``,
+        bit/s)."""
         tried: list[int] = []
         for baud in [int(self.ser.baudrate), *candidates]:
             if baud in tried:

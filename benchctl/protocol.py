@@ -194,7 +194,7 @@ def parse_hex_byte(payload: str) -> int:
 
 
 def parse_baud_reply(payload: str) -> tuple[int, int]:
-    """``<achieved> BRR=0x<hhhh>`` -> (achieved baud, BRR)."""
+    """``<achieved> BRR=0x<hhhh>`` -> (achieved baud in bit/s, BRR register value)."""
     m = re.fullmatch(r"(\d+) BRR=0x([0-9A-Fa-f]{1,4})", payload)
     if not m:
         raise ProtocolError(f"expected '<baud> BRR=0x<hhhh>', got {payload!r}")

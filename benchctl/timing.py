@@ -28,7 +28,8 @@ UART_TOLERANCE = 0.03
 def usart_brr(baud: float, usart_clock_hz: float = 72e6) -> int:
     """BRR register value (12.4 fixed-point USARTDIV, 16x oversampling) = round(fck / baud).
 
-    Raises ValueError when the baud cannot be reached (BRR outside 16..0xFFFF).
+    ``baud`` in bit/s, ``usart_clock_hz`` (fck) in Hz. Raises ValueError when the baud cannot
+    be reached (BRR outside 16..0xFFFF).
     """
     if baud <= 0:
         raise ValueError(f"baud must be positive, got {baud!r}")
@@ -53,7 +54,8 @@ def baud_error(baud: float, usart_clock_hz: float = 72e6) -> float:
 def spi_divider(requested_hz: float, clock_hz: float = 72e6, max_hz: float = SPI_MAX_HZ) -> int:
     """Smallest SPI1 prescaler (2..256) whose clock is <= min(requested, max_hz).
 
-    Raises ValueError when even /256 is faster than requested.
+    ``requested_hz``, ``clock_hz`` (SPI kernel clock) and ``max_hz`` in Hz. Raises ValueError
+    when even /256 is faster than requested.
     """
     limit = min(requested_hz, max_hz)
     for div in SPI_DIVIDERS:
@@ -132,7 +134,10 @@ def beat_hz(frame_rate_hz: float, update_rate_hz_: float) -> float:
 def uart_compatible(
     host_baud: float, device_baud: float, tolerance: float = UART_TOLERANCE
 ) -> bool:
-    """Whether a UART at ``host_baud`` can receive a UART at ``device_baud`` without garbage."""
+    """Whether a UART at ``host_baud`` can receive a UART at ``device_baud`` without garbage.
+
+    Both rates in bit/s; ``tolerance`` is the largest relative rate difference (0.03 = ±3 %).
+    """
     return abs(host_baud / device_baud - 1.0) <= tolerance
 
 

@@ -239,7 +239,7 @@ class SimDevice:
 
     # --- host side -----------------------------------------------------------------------
     def host_write(self, data: bytes, t0: float | None = None) -> None:
-        """The host sends ``data`` at its baud, starting at ``t0`` (default: now)."""
+        """The host sends ``data`` at its baud, starting at board time ``t0``, s (default: now)."""
         if not data:
             return
         step = self.sim.host.byte_bits / self.host_baud

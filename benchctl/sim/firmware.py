@@ -180,7 +180,7 @@ class Firmware:
         return self.devid in (ax.DEVID_ADXL345, ax.DEVID_ADXL346)
 
     def baud_nominal(self, brr: int | None = None) -> float:
-        """Achieved baud the firmware believes in (usart clock / BRR)."""
+        """Achieved baud the firmware believes in (usart clock / BRR), bit/s."""
         return self.mcu.usart_clock_hz / (brr if brr is not None else self.brr)
 
     def device_baud(self) -> float:

@@ -45,6 +45,7 @@ class StreamTruth:
 
     @property
     def torn_frames(self) -> int:
+        """Number of frames carrying a torn value (see ``torn``)."""
         return int(self.torn.sum())
 
     @property
