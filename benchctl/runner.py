@@ -267,6 +267,8 @@ class _Worker:
                 )
             status = record_status(record)
             nums = record_numbers(record)
+            if getattr(record, "retryable", True) is False:  # e.g. ERR 101/102, read-back mismatch
+                retryable = False
             if status == "complete":
                 rel, digest = self._write(spec, record, outdir.run_file_name(spec), attempt)
                 ctx.journal.write("run_complete", run_id=spec.run_id, index=spec.index,

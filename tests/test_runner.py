@@ -42,11 +42,12 @@ class Rec:
     status: str
     error: str | None = None
     decoder: Any = field(default_factory=lambda: SimpleNamespace(frames=10, sync_losses=1))
+    retryable: bool = True
 
 
 class FakeBackend:
     """Script per run id: a list of actions per attempt ("ok", "fail", "raise", "abort",
-    "noconnect", "refused"); the last action repeats."""
+    "noconnect", "refused", "mismatch"); the last action repeats."""
 
     def __init__(self, script: dict[str, list[str]] | None = None,
                  on_capture: Callable[[RunSpec], None] | None = None) -> None:
@@ -97,6 +98,8 @@ class FakeBackend:
             return Rec(spec, "aborted", "stopped")
         if act == "fail":
             return Rec(spec, "failed", "DeviceTimeout: no reply")
+        if act == "mismatch":
+            return Rec(spec, "failed", "REG 0x2C = 0x0A, expected 0x0F", retryable=False)
         return Rec(spec, "complete")
 
     def failed_record(self, spec: RunSpec, bench: BenchConfig, reason: str) -> Rec:
@@ -213,12 +216,14 @@ def test_permanent_failure_is_recorded_and_the_campaign_goes_on(tmp_path: Path) 
     assert not (tmp_path / "runs" / "0000_r00.h5").exists()
 
 
-def test_settings_the_bench_refuses_are_not_retried(tmp_path: Path) -> None:
-    be = FakeBackend({"r00": ["refused", "ok"]})
+@pytest.mark.parametrize("action", ["refused", "mismatch"])
+def test_settings_the_bench_refuses_are_not_retried(tmp_path: Path, action: str) -> None:
+    be = FakeBackend({"r00": [action, "ok"]})
     ctx = _ctx(tmp_path, be)
     out = execute(ctx, _specs(2), [(_bench("a"), be.connect(_bench("a")))])
     assert out["r00"].status == "failed" and out["r00"].attempts == 1
-    assert out["r00"].reason == "usart_baud 900: BRR out of range"
+    assert out["r00"].reason == {"refused": "usart_baud 900: BRR out of range",
+                                 "mismatch": "REG 0x2C = 0x0A, expected 0x0F"}[action]
     assert be.calls["r00"] == 1 and out["r01"].status == "complete"
     ev = [e for e in read_journal(tmp_path / "journal.jsonl") if e["run_id"] == "r00"]
     assert [e["event"] for e in ev] == ["run_start", "run_attempt_failed", "run_failed"]
