@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from pathlib import Path
 
@@ -148,6 +149,19 @@ def test_cancel_read_interrupts() -> None:
     assert cmd(ser, "STREAM 0") == "OK STREAM 0"
     ser.cancel_read()  # a cancel before read() starts is cleared by read()
     assert len(ser.read(30)) == 30
+
+
+def test_cancel_read_interrupts_a_blocking_realtime_read() -> None:
+    # idle board: nothing will come; without the cancel the read would wait the full 5 s
+    ser = open_sim("sim://cancel_rt?realtime=1", timeout=5.0)
+    timer = threading.Timer(0.2, ser.cancel_read)
+    t0 = time.monotonic()
+    timer.start()
+    try:
+        assert ser.read(100) == b""
+    finally:
+        timer.cancel()
+    assert 0.15 < time.monotonic() - t0 < 2.0
 
 
 def test_closed_port_raises() -> None:
