@@ -79,7 +79,7 @@ class PortConfig(_Strict):
         "sim://", description="pyserial URL; '{config_dir}' expands to this file's folder"
     )
     baudrate: int | None = Field(
-        None, gt=0, description="host baud at open; default: the profile's default_baud"
+        None, gt=0, description="host baud at open, bit/s; default: the profile's default_baud"
     )
     timeout_s: float = Field(1.0, gt=0, description="read timeout of one serial read, s")
     write_timeout_s: float = Field(1.0, gt=0, description="write timeout, s")

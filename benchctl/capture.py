@@ -71,9 +71,9 @@ class CaptureProgress:
     frames: int  # frames decoded so far
     frames_total: int  # frames requested
     bytes_per_s: float  # payload bytes received / wall time since STREAM, B/s
-    sync_losses: int
-    phase: str = "measure"
-    elapsed_s: float = 0.0
+    sync_losses: int  # count of decoder sync losses so far
+    phase: str = "measure"  # "settle" or "measure"
+    elapsed_s: float = 0.0  # wall time since this stream's STREAM command, s
 
 
 @dataclass

@@ -141,6 +141,7 @@ class StreamResult:
 
     @property
     def wall_s(self) -> float:
+        """Host wall-clock time from the STREAM command to the END line, s."""
         return (self.end_utc - self.start_utc).total_seconds()
 
 
