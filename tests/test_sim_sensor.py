@@ -76,9 +76,11 @@ def test_values_hold_between_updates() -> None:
     s = make(bw=0x8)  # 25 Hz -> 24.3 Hz
     ep = s.epoch
     assert ep is not None
-    t = ep.t0 + 5 / ep.f_update_hz + np.linspace(0.01, 0.99, 40) / ep.f_update_hz
-    w = words_at(s, "y", t)
-    assert len(np.unique(w)) == 1
+    n = np.arange(5, 205)[:, None]  # 200 update periods, 40 looks inside each
+    t = ep.t0 + (n + np.linspace(0.01, 0.99, 40)[None, :]) / ep.f_update_hz
+    w = words_at(s, "y", t.ravel()).reshape(t.shape)
+    assert (w == w[:, :1]).all()  # constant within each update period
+    assert len(np.unique(w[:, 0])) > 1  # ... but the updates do change the value (y ≈ 0 g)
 
 
 def test_two_complement_low_byte_first_and_level_y() -> None:
