@@ -97,8 +97,9 @@ def test_paper_table(odr: float, baud: int, bits_per_s: float, repeats: int, rat
     assert p.repeats is not None
     assert p.repeats == pytest.approx(repeats, rel=0.02)
     assert not p.undersampled
-    # The published formula: actual update rate = bits/s / (24 x repeats).
-    assert p.payload_bits_per_s / (24 * p.repeats) == pytest.approx(p.update_rate_hz)
+    # The published formula with the published integer repeats: actual update rate =
+    # bits/s / (24 x repeats) gives the published rate from the predicted bits/s.
+    assert p.payload_bits_per_s / (24 * repeats) == pytest.approx(rate, rel=0.02)
 
 
 def test_baud_sweep_beat_crosses_zero() -> None:
