@@ -56,8 +56,10 @@ def test_analyze_csv_in_g_and_lsb(tmp_path: Path, monkeypatch, capsys) -> None:
                               "--unit", "LSB", "--lsb-per-g", "1000", "--json"],
                              monkeypatch, capsys)
     assert code == 0, err
-    nd = json.loads(out)["metrics"]["noise_density"]["value"]
-    assert nd == pytest.approx(density_ug, rel=0.06)
+    metrics = json.loads(out)["metrics"]
+    assert metrics["noise_density"]["value"] == pytest.approx(density_ug, rel=0.06)
+    # no frames, no counters: no repeat analysis in LSB either (docs/report.md)
+    assert not {"repeats", "mean_repeats", "update_rate", "torn_reads"} & set(metrics)
 
 
 @pytest.mark.parametrize(("args", "expect"), [
