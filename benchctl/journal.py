@@ -3,14 +3,17 @@
 Every line is one JSON object with at least ``ts`` (UTC ISO 8601, ms) and ``event``:
 
 - ``campaign_start``: campaign, campaign_path, campaign_sha256, benches {name: {url, sha256}},
-  benchctl_version, pid, host, runs (plan size), resume (bool), force (bool), changes (list)
+  benchctl_version, pid, host, runs (plan size), resume (bool), force (bool), changes (list),
+  already_complete (runs complete from earlier invocations)
 - ``run_start``: run_id, index, bench, attempt
 - ``run_attempt_failed``: run_id, index, bench, attempt, reason, file, file_sha256, retry_in_s
+  (s; null: no further attempt)
 - ``run_failed``: run_id, index, bench, attempts, reason, file (the last attempt's file)
 - ``run_complete``: run_id, index, bench, attempt, file, file_sha256, frames, sync_losses
 - ``run_aborted``: run_id, index, bench, attempt, reason, file
 - ``note``: message (resume decisions, e.g. a file trusted over the journal)
-- ``campaign_end``: status, complete, failed, aborted, skipped, exit_code
+- ``campaign_end``: status, exit_code, complete, failed, aborted, pending, skipped, signal
+  (name of the signal that stopped the campaign, or null)
 
 Each event is written with a single ``write`` of a whole line, then flushed and fsync'd, so a
 ``kill -9`` can at worst leave one truncated last line; :func:`read_journal` ignores it.
