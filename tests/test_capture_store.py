@@ -348,3 +348,33 @@ def test_sample_sink_grows_and_trims() -> None:
     exact.append(np.ones(1024, dtype=np.int16))
     assert exact.array().size == 1024
     assert SampleSink(10).array().size == 0
+
+
+def _doc_table_names(section: str) -> set[str]:
+    """Attribute names in the first column of the table under ``### <section>`` of
+    docs/data-format.md (a cell may list several: ``a``, ``b``)."""
+    import re
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "data-format.md").read_text("utf-8")
+    body = doc.split(f"### {section}", 1)[1].split("\n### ", 1)[0]
+    names: set[str] = set()
+    for line in body.splitlines():
+        if line.startswith("| `"):
+            names.update(re.findall(r"`([A-Za-z0-9_]+)`", line.split(" | ")[0]))
+    return names
+
+
+@pytest.mark.parametrize(("section", "group"), [
+    ("`/` (root attributes)", "/"),
+    ("`/samples`", "samples"),
+    ("`/decoder`", "decoder"),
+    ("`/device`", "device"),
+])
+def test_data_format_doc_lists_exactly_the_stored_attributes(
+    tmp_path: Path, section: str, group: str
+) -> None:
+    _, rec, _ = run()
+    path = write_run(tmp_path / "0000_r0.h5", rec, context())
+    with h5py.File(path, "r") as f:
+        stored = set(f[group].attrs)
+    assert _doc_table_names(section) == stored
