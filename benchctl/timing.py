@@ -143,7 +143,11 @@ def uart_compatible(
 
 @dataclass(frozen=True)
 class Prediction:
-    """What the profile predicts for one configuration (all rates in Hz)."""
+    """What the profile predicts for one configuration.
+
+    Units in the names: ``_hz`` Hz, ``_s`` s, ``payload_bits_per_s`` bit/s; ``achieved_baud``
+    bit/s; ``baud_error`` relative (achieved / requested - 1); ``brr`` the USART BRR value.
+    """
 
     brr: int
     achieved_baud: float
@@ -166,7 +170,11 @@ def predict(
     read_mode: ReadMode,
     pacing: Pacing = "tc",
 ) -> Prediction:
-    """Everything the bench profile predicts for one run configuration."""
+    """Everything the bench profile predicts for one run configuration.
+
+    ``odr_hz``: nominal ODR, Hz; ``usart_baud``: requested baud, bit/s; ``spi_hz``: requested
+    SPI clock, Hz.
+    """
     mcu = profile.mcu
     brr = usart_brr(usart_baud, mcu.usart_clock_hz)
     baud = mcu.usart_clock_hz / brr

@@ -136,7 +136,11 @@ def quick_stream(
     n_frames: int,
     seed: int = 0,
 ) -> bytes:
-    """Raw bytes of ``n_frames`` stream frames (3 bytes each) from the simulated bench."""
+    """Raw bytes of ``n_frames`` stream frames (3 bytes each) from the simulated bench.
+
+    ``odr_hz``: nominal ODR, Hz; ``usart_baud``: requested baud, bit/s; ``spi_hz``: requested
+    SPI clock, Hz; ``range_g``: ±g range.
+    """
     return b"".join(
         iter_quick_stream(
             bench, n_frames=n_frames, odr_hz=odr_hz, usart_baud=usart_baud, spi_hz=spi_hz,
