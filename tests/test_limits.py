@@ -36,6 +36,17 @@ def test_missing_value_fails_and_bad_runs_are_skipped() -> None:
     assert "not computed" in failures[0].line()
 
 
+def test_a_value_on_the_limit_passes() -> None:
+    run = synthetic_run(0, 102000)  # sync_losses 0, torn_reads 3, repeats 1.0
+    specs = limits.normalise([{"metric": "sync_losses", "max": 0},  # docs/report.md's example
+                              {"metric": "torn_reads", "min": 3, "max": 3},
+                              {"metric": "repeats", "min": 1.0}])
+    assert limits.check([run], specs) == []
+    assert [f.metric for f in limits.check([run], limits.normalise(
+        [{"metric": "torn_reads", "max": 2.999}, {"metric": "repeats", "min": 1.001}]))] == [
+        "torn_reads", "repeats"]
+
+
 def test_min_max_band_description() -> None:
     spec = limits.LimitSpec("update_rate_error", min=-3, max=0)
     assert spec.describe() == "-3 … 0 %"
