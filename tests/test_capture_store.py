@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import shutil
 from pathlib import Path
 
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 from test_device_fake import DEFAULT_BAUD, FakeBoard, FakeSerial, Faults
 
+from benchctl import timing
 from benchctl.bench import BenchConfig, McuProfile, Profile
 from benchctl.capture import CaptureProgress, RunRecord, capture_run
 from benchctl.device import Device
@@ -67,7 +69,9 @@ def test_capture_complete_record() -> None:
     assert rec.frames_requested == 4000
     assert len(rec.raw) == 12000
     # settle frames were streamed first and are not part of the record
-    assert rec.settle_frames_requested > 0
+    # contract: ceil(settle_s x predicted frame rate) = ceil(0.02 s x 24831 frames/s)
+    rate = timing.predict(BENCH.profile, 3200, 921600, 2.25e6, "pair", "tc").frame_rate_hz
+    assert rec.settle_frames_requested == math.ceil(0.02 * rate) == 497
     assert rec.settle_bytes == 3 * rec.settle_frames_requested
     assert len(board.sample_values) == rec.settle_frames_requested + 4000
     expected = np.array(board.sample_values[-4000:], dtype=np.int16)
