@@ -21,6 +21,9 @@ from pathlib import Path
 
 import pytest
 
+import benchctl
+from benchctl.analysis import AnalysisSettings
+
 REPO = Path(__file__).resolve().parents[1]
 PUBLISHED = {  # (odr, baud) -> (payload bits/s, repeats, actual update rate Hz)
     (25.0, 57600): (42000.0, 72, 24.31),
@@ -57,5 +60,6 @@ def test_odr_sweep_reproduces_the_published_table(tmp_path: Path) -> None:
         assert r["metrics"]["update_rate"]["unit"] == "Hz"
         seen.add(key)
     assert seen == set(PUBLISHED)
-    assert doc["analysis_settings"]["nperseg"] > 0
-    assert doc["versions"]["benchctl"]
+    # odr_sweep.yaml has no analysis: section, so the report used the library defaults
+    assert doc["analysis_settings"] == AnalysisSettings().model_dump(mode="json")
+    assert doc["versions"]["benchctl"] == benchctl.__version__
