@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import os
 import shutil
 import socket
 import subprocess
@@ -33,9 +34,14 @@ QEMU_TIMEOUT_S = 60.0
 
 
 def require(*tools: str) -> None:
-    """Skip the calling test when one of the executables is not on PATH."""
+    """Skip the calling test when one of the executables is not on PATH.
+
+    With ``BENCHCTL_REQUIRE_TOOLS=1`` (set by .ci/run) a missing tool fails the test instead,
+    so CI can never pass by skipping the firmware."""
     missing = [t for t in tools if shutil.which(t) is None]
     if missing:
+        if os.environ.get("BENCHCTL_REQUIRE_TOOLS") == "1":
+            pytest.fail(f"needs {', '.join(missing)} (BENCHCTL_REQUIRE_TOOLS=1)")
         pytest.skip(f"needs {', '.join(missing)} (not installed)")
 
 

@@ -7,6 +7,7 @@ collects chromium's console log lines (``--enable-logging=stderr``: ``INFO:CONSO
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -25,7 +26,8 @@ FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-
 
 pytestmark = [
     pytest.mark.browser,
-    pytest.mark.skipif(not (CHROMIUM.exists() or shutil.which("chromium")),
+    pytest.mark.skipif(not (CHROMIUM.exists() or shutil.which("chromium"))
+                       and os.environ.get("BENCHCTL_REQUIRE_TOOLS") != "1",
                        reason="Debian chromium (/usr/bin/chromium) is not installed"),
 ]
 

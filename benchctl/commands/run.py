@@ -83,7 +83,7 @@ class LineReporter:
     def attempt_failed(
         self, bench: str, spec: RunSpec, attempt: int, reason: str, retry_in_s: float | None
     ) -> None:
-        then = f"; retry in {retry_in_s:.1f} s" if retry_in_s is not None else "; no retry left"
+        then = "; no further attempt" if retry_in_s is None else f"; retry in {retry_in_s:.1f} s"
         self.emit(f"[{bench}] attempt {attempt} of {_run_label(spec)} failed: {reason}{then}")
 
     def run_finished(self, outcome: RunOutcome) -> None:

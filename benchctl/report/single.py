@@ -37,4 +37,6 @@ def print_run(run: RunReport, stream: TextIO) -> None:
         print("peaks [Hz]: " + ", ".join(f"{p:.5g}" for p in run.peaks_hz), file=stream)
     for t in run.fit_terms:
         if t.value is not None:
-            print(f"fit {t.name} = {t.value:.4g} {t.unit}", file=stream)
+            # an upper-bound term is named "X ≤": print "X ≤ v", not "X ≤ = v"
+            name, rel = (t.name[:-1].rstrip(), "≤") if t.name.endswith("≤") else (t.name, "=")
+            print(f"fit {name} {rel} {t.value:.4g} {t.unit}", file=stream)
