@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import pytest
+from cli_helpers import run_cli
 
 from benchctl import timing
 from benchctl.bench import BenchConfig, Profile, SensorProfile
 from benchctl.campaign import Campaign, expand, prepare
-from benchctl.cli import main
 from benchctl.config_io import load_bench
 from benchctl.plan import (
     BAUD_ERROR_WARN,
@@ -30,18 +29,6 @@ def _in_repo(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(REPO)  # the CLI tests name campaigns relative to the repo
 
 
-def run_cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    old = sys.argv
-    sys.argv = ["benchctl", *args]
-    code = 0
-    try:
-        main()
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else 1
-    finally:
-        sys.argv = old
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def paper() -> BenchConfig:

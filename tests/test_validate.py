@@ -13,10 +13,10 @@ from typing import Any
 
 import pytest
 import yaml
+from cli_helpers import run_cli
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from benchctl.cli import main
 from benchctl.commands.validate import campaign_schema, validate_files
 
 REPO = Path(__file__).resolve().parents[1]
@@ -46,19 +46,6 @@ analysis:
 """
 
 
-def run_cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    """Run benchctl's real entry point in-process; return (exit code, stdout, stderr)."""
-    old = sys.argv
-    sys.argv = ["benchctl", *args]
-    code = 0
-    try:
-        main()
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else 1
-    finally:
-        sys.argv = old
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def write(tmp_path: Path, text: str | bytes, name: str = "c.yaml") -> Path:
