@@ -20,9 +20,9 @@ from collections.abc import Callable
 import allantools
 import numpy as np
 
-from benchctl.analysis._oadev_kernel import HAVE_NUMBA, ssq
-from benchctl.analysis.allan import allan
-from benchctl.analysis.allan_core import oadev_from_phase, phase_from_samples, tau_grid
+from benchctl.analysis.allan.core import oadev_from_phase, phase_from_samples, tau_grid
+from benchctl.analysis.allan.deviation import allan
+from benchctl.analysis.allan.kernel import HAVE_NUMBA, ssq
 
 TARGET = 5.0
 

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 import benchctl
-from benchctl.analysis._oadev_kernel import HAVE_NUMBA
-from benchctl.analysis.allan import allan
-from benchctl.analysis.allan_core import phase_from_samples, tau_grid
-from benchctl.analysis.allan_edf import edf_exact, edf_greenhall, edf_oavar
-from benchctl.analysis.allan_noise import identify_alpha
+from benchctl.analysis.allan.core import phase_from_samples, tau_grid
+from benchctl.analysis.allan.deviation import allan
+from benchctl.analysis.allan.edf import edf_exact, edf_greenhall, edf_oavar
+from benchctl.analysis.allan.kernel import HAVE_NUMBA
+from benchctl.analysis.allan.noise_id import identify_alpha
 
 BACKENDS = ["numpy", "numba"] if HAVE_NUMBA else ["numpy"]
 

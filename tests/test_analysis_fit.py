@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from benchctl.analysis.allan import allan
-from benchctl.analysis.fit import fit_bench_poly, fit_ieee952
+from benchctl.analysis.allan.deviation import allan
+from benchctl.analysis.fit.ieee952 import fit_bench_poly, fit_ieee952
 from benchctl.sim.noise import NoiseParams, generate
 
 FS = 100.0

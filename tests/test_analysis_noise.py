@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from benchctl.analysis.allan import allan
-from benchctl.analysis.psd import welch_psd
+from benchctl.analysis.allan.deviation import allan
+from benchctl.analysis.spectrum.welch import welch_psd
 from benchctl.sim.noise import NoiseGenerator, NoiseParams, generate
 
 ALL = NoiseParams(

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 import yaml
 
-from benchctl.analysis.repeats import (
+from benchctl.analysis.beat.torn import RepairedSource, detect_torn, repair, torn_mask
+from benchctl.analysis.rate.repeats import (
     change_indices,
     effective_update_rate_hz,
     host_payload_bits_per_s,
@@ -19,8 +20,7 @@ from benchctl.analysis.repeats import (
     repeat_stats,
     repeat_stats_from_histogram,
 )
-from benchctl.analysis.torn import RepairedSource, detect_torn, repair, torn_mask
-from benchctl.analysis.update_rate import estimate_update_rate
+from benchctl.analysis.rate.update_rate import estimate_update_rate
 from benchctl.bench.config import BenchConfig
 
 PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper_bench.yaml"

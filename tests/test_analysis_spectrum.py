@@ -9,9 +9,9 @@ import pytest
 import yaml
 from scipy.signal import welch
 
-from benchctl.analysis.peaks import comb_spacing, find_lines
-from benchctl.analysis.psd import noise_density_ug_rthz, welch_psd
-from benchctl.analysis.torn import TornEventSource
+from benchctl.analysis.beat.torn import TornEventSource
+from benchctl.analysis.comb.lines import comb_spacing, find_lines
+from benchctl.analysis.spectrum.welch import noise_density_ug_rthz, welch_psd
 from benchctl.bench.config import BenchConfig
 from benchctl.bench.timing import beat_hz, predict
 from tests.sources import CountingSource

@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 
 from benchctl.analysis import AnalysisSettings
-from benchctl.report.compute import from_run_analysis
+from benchctl.report.compute.outcome import from_run_analysis
 from tests.sim_runs import paper_bench, sim_run
 
 

@@ -1,4 +1,4 @@
-"""Torn-event beat (benchctl.analysis.beat) on data from an independent generator.
+"""Torn-event beat (benchctl.analysis.beat.estimate) on data from an independent generator.
 
 The generator below shares no code with the simulator or the estimator: sensor updates at
 f_u = 0.972 × ODR with white noise about the 0x00/0xFF boundary, pair-mode reads at the frame
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from benchctl.analysis import estimate_torn_beat, torn_indices
-from benchctl.analysis.beat import alias_candidates, allowed_folds
+from benchctl.analysis.beat.estimate import alias_candidates, allowed_folds
 
 LATCH_S = 16 / 2.25e6 + 1e-6  # DATAx0 -> DATAx1: one 2-byte SPI transaction + CS gap
 

@@ -188,8 +188,8 @@ def test_unavailable_or_locked_bench_exits_3(
 
 def test_idle_bits_are_fitted_not_byte_bits() -> None:
     """byte_bits and the idle bits are not separable: byte_bits stays, idle absorbs it."""
-    from benchctl.analysis.calibration import PeriodPoint, fit_timing
-    from benchctl.analysis.calibration_summary import summarise
+    from benchctl.analysis.calibration.summary import summarise
+    from benchctl.analysis.calibration.timing import PeriodPoint, fit_timing
     from benchctl.bench.config import McuProfile, Profile
 
     truth = McuProfile(byte_bits=10.0, tc_idle_bits=0.5, spi_cs_gap_s=2e-6)

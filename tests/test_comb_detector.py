@@ -1,4 +1,5 @@
-"""Beat-comb detector (benchctl.analysis.comb): families, resolution, null rate, isolated lines.
+"""Beat-comb detector (benchctl.analysis.comb.detect): families, resolution, null rate, isolated
+lines.
 
 Synthetic numpy data only. A tooth's *prominence* is set for an on-bin Hann line in the PSD the
 detector uses: sine power A²/2 = 10^(dB/10) × floor × ENBW (ENBW = 1.5 fs/nperseg).
@@ -13,11 +14,11 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from benchctl.analysis.comb import detect_comb, psd_peak_interval
-from benchctl.analysis.comb_null import welch_dof
-from benchctl.analysis.comb_psd import comb_nperseg, comb_psd
-from benchctl.analysis.peaks import Comb, comb_spacing
-from benchctl.analysis.psd import welch_psd
+from benchctl.analysis.comb.detect import detect_comb, psd_peak_interval
+from benchctl.analysis.comb.lines import Comb, comb_spacing
+from benchctl.analysis.comb.null import welch_dof
+from benchctl.analysis.comb.psd import comb_nperseg, comb_psd
+from benchctl.analysis.spectrum.welch import welch_psd
 from tests.sources import CountingSource
 
 FS = 3200.0  # Hz

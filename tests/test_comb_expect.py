@@ -1,4 +1,4 @@
-"""Where a read-synchronous comb sits in the sample PSD (benchctl.analysis.comb_expect), checked
+"""Where a read-synchronous comb sits in the sample PSD (benchctl.analysis.comb.expect), checked
 on numbers and against the simulator, which models the interference physically (a pulse per
 read cycle sampled at the sensor's update instants), not with this formula."""
 
@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from benchctl.analysis.comb_expect import check_comb, expected_comb_spacing_hz
+from benchctl.analysis.comb.expect import check_comb, expected_comb_spacing_hz
 from tests.sim_runs import paper_bench, sim_run
 
 

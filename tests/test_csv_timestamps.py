@@ -1,11 +1,11 @@
-"""benchctl.analysis.timestamps: rate ± error, jitter, gaps, order and drift on synthetic times."""
+"""benchctl.analysis.rate.timestamps: rate ± error, jitter, gaps, order, drift on synthetic data."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from benchctl.analysis.timestamps import MIN_TIMESTAMPS, analyze_timestamps
+from benchctl.analysis.rate.timestamps import MIN_TIMESTAMPS, analyze_timestamps
 
 F = 99.7  # Hz
 N = 60_000

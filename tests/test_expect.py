@@ -10,7 +10,7 @@ from test_report_render import synthetic_run
 
 from benchctl.campaign.models import Expectation
 from benchctl.errors import ConfigError
-from benchctl.report import expect, limits
+from benchctl.report.compute import expect, limits
 from benchctl.report.model import CampaignReport
 from tests.cli_helpers import run_cli
 

@@ -10,10 +10,10 @@ import pytest
 import yaml
 
 from benchctl.analysis import analyze_samples
-from benchctl.report import curves as cv
-from benchctl.report.export import export_runs, metrics_csv_text, run_key
-from benchctl.report.kalibr import G, kalibr_yaml
+from benchctl.report.compute import curves as cv
 from benchctl.report.model import RunReport
+from benchctl.report.tools.export import export_runs, metrics_csv_text, run_key
+from benchctl.report.tools.kalibr import G, kalibr_yaml
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +104,7 @@ def test_kalibr_maps_n_and_k_to_si(tmp_path: Path, recording) -> None:
 
 
 def test_report_json_carries_the_adev_table(recording) -> None:
-    from benchctl.report.writers import run_to_json
+    from benchctl.report.render.writers import run_to_json
 
     doc = run_to_json(_run(recording))
     assert doc["adev"]["units"]["tau_s"] == "s"

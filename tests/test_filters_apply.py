@@ -89,7 +89,7 @@ def test_kalman_from_fit_noise_mapping() -> None:
 
 
 def test_noise_terms_from_fit_uses_upper_bound_when_unsupported() -> None:
-    from benchctl.analysis.fit_model import NoiseTerm
+    from benchctl.analysis.fit.model import NoiseTerm
 
     class _Fit:
         def __init__(self) -> None:

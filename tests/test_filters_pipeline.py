@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from benchctl.analysis import AnalysisSettings, analyze_samples
-from benchctl.report import html
-from benchctl.report.compute import filter_rows
-from benchctl.report.curves import recording_curves
+from benchctl.report.compute.curves import recording_curves
+from benchctl.report.compute.outcome import filter_rows
+from benchctl.report.render.html import page as html
 from tests.cli_helpers import run_cli
 
 REPO = Path(__file__).resolve().parents[1]

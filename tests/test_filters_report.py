@@ -18,13 +18,14 @@ from test_report_fixtures import campaign_text, make_results_dir, make_run_file
 
 from benchctl import cli
 from benchctl.analysis import AnalysisSettings, analyze_samples
-from benchctl.report import export, plots_filters
-from benchctl.report.compute import filter_rows
-from benchctl.report.curves import recording_curves
-from benchctl.report.filters_campaign import campaign_filter_table
+from benchctl.report.compute.curves import recording_curves
+from benchctl.report.compute.filters_campaign import campaign_filter_table
+from benchctl.report.compute.outcome import filter_rows
 from benchctl.report.model import RunReport
-from benchctl.report.plots import MAX_PLOT_POINTS
-from benchctl.report.reduce import reduce_mean_power
+from benchctl.report.render.plots import filters as plots_filters
+from benchctl.report.render.plots.reduce import reduce_mean_power
+from benchctl.report.render.plots.run import MAX_PLOT_POINTS
+from benchctl.report.tools import export
 
 KALMAN = "kalman:q_g2=1e-12,r_g2=1e-06"
 CAMPAIGN_FILTERS = "  filters:\n    - {name: kalman, q_g2: 1.0e-12, r_g2: 1.0e-6}\n"

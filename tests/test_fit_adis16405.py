@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchctl.analysis.allan import AllanResult, allan
-from benchctl.analysis.fit import fit_ieee952
-from benchctl.analysis.fit_model import Ieee952Fit
+from benchctl.analysis.allan.deviation import AllanResult, allan
+from benchctl.analysis.fit.ieee952 import fit_ieee952
+from benchctl.analysis.fit.model import Ieee952Fit
 
 
 def _realdata() -> Path:

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from benchctl.analysis.allan import AllanResult, allan
-from benchctl.analysis.fit import fit_ieee952
-from benchctl.analysis.fit_model import Ieee952Fit, term_basis
+from benchctl.analysis.allan.deviation import AllanResult, allan
+from benchctl.analysis.fit.ieee952 import fit_ieee952
+from benchctl.analysis.fit.model import Ieee952Fit, term_basis
 
 pytestmark = pytest.mark.slow
 

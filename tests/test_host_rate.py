@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from benchctl.analysis import analyze_run
-from benchctl.report.compute import HOST_RATE_TOLERANCE, from_run_analysis
+from benchctl.report.compute.outcome import HOST_RATE_TOLERANCE, from_run_analysis
 
 
 def _outcome(host_duration_s: float):  # type: ignore[no-untyped-def]

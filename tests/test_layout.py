@@ -126,8 +126,8 @@ def test_no_import_cycle() -> None:
 def test_cycle_detector_finds_a_cycle(tmp_path: Path) -> None:
     """The import scan sees function-level imports (the old report cycle was one)."""
     src = tmp_path / "m.py"
-    src.write_text("def f():\n    from benchctl.report.batch import analyse_file\n")
-    assert _imports(src, _modules()) == {"benchctl.report.batch"}
+    src.write_text("def f():\n    from benchctl.report.compute.batch import analyse_file\n")
+    assert _imports(src, _modules()) == {"benchctl.report.compute.batch"}
 
 
 def test_modules_stay_small() -> None:

@@ -7,7 +7,7 @@ from test_report_render import synthetic_run
 
 from benchctl.campaign.models import Limit
 from benchctl.errors import ConfigError
-from benchctl.report import limits
+from benchctl.report.compute import limits
 
 
 def test_limits_pass_and_fail_with_lines() -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from benchctl.report.mechanism import TORN_RATE_MIN, mechanism_verdict
+from benchctl.report.compute.mechanism import TORN_RATE_MIN, mechanism_verdict
 from benchctl.report.model import RunReport
 
 

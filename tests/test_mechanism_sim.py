@@ -11,8 +11,8 @@ import pytest
 import yaml
 
 from benchctl.bench.config import BenchConfig
-from benchctl.report.compute import from_run_analysis
-from benchctl.report.mechanism import mechanism_verdict
+from benchctl.report.compute.mechanism import mechanism_verdict
+from benchctl.report.compute.outcome import from_run_analysis
 from benchctl.report.model import RunReport
 from tests.sim_runs import paper_bench as _bench
 from tests.sim_runs import sim_run

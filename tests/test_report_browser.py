@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 from test_report_render import synthetic_report
 
-from benchctl.report import html
+from benchctl.report.render.html import page as html
 
 CHROMIUM = Path("/usr/bin/chromium")
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",

@@ -11,7 +11,7 @@ from test_report_fixtures import make_results_dir, make_run_file
 
 from benchctl.acquire.runfile import read_run
 from benchctl.errors import ConfigError
-from benchctl.report import batch, decode
+from benchctl.report.compute import batch, decode
 
 
 def test_decode_and_verify_matches_stored(tmp_path: Path) -> None:

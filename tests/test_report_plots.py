@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 
 from benchctl.analysis import analyze_samples
-from benchctl.report import curves as cv
-from benchctl.report import plots, plots_campaign
+from benchctl.report.compute import curves as cv
 from benchctl.report.metrics import unit_of
 from benchctl.report.model import RunReport, Series
+from benchctl.report.render.plots import campaign as plots_campaign
+from benchctl.report.render.plots import run as plots
 
 UNIT = re.compile(r"\[[^\]]+\]")
 

@@ -19,7 +19,9 @@ import pytest
 from test_report_fixtures import make_results_dir
 from test_runner_cli import cli_env
 
-from benchctl.report import html, service, writers
+from benchctl.report import service
+from benchctl.report.render import writers
+from benchctl.report.render.html import page as html
 
 TRIPLE = ("report.html", "report.json", "summary.csv")
 

@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from benchctl.analysis.repeats import repeat_stats_from_histogram
-from benchctl.report.compute import from_run_analysis
+from benchctl.analysis.rate.repeats import repeat_stats_from_histogram
+from benchctl.report.compute.outcome import from_run_analysis
 from tests.sim_runs import paper_bench, sim_run
 
 

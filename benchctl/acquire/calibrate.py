@@ -5,7 +5,7 @@ profile assumes (the HSI fallback shows as ``BAUD=115942 SPI=2000000``), then st
 settings of a :class:`CalibrationPlan` and keeps each stream's END counters (FRAMES, TICKS,
 TICKHZ); the slow-ODR clock stream also keeps its samples. Every timing setting is streamed
 twice (``frames // 4`` and ``frames``) so that constant start/end costs cancel in the period.
-The fits are :mod:`benchctl.analysis.calibration`; :func:`write_bench_config` writes the input
+The fits are in :mod:`benchctl.analysis.calibration`; :func:`write_bench_config` writes the input
 config with the ``profile:`` section replaced (other sections kept byte for byte).
 """
 

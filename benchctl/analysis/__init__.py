@@ -15,48 +15,48 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 _LAZY: dict[str, str] = {
-    "AllanResult": "benchctl.analysis.allan",
+    "AllanResult": "benchctl.analysis.allan.deviation",
     "AnalysisSettings": "benchctl.analysis.settings",
-    "BeatEstimate": "benchctl.analysis.beat",
-    "BenchPolyFit": "benchctl.analysis.fit",
-    "Comb": "benchctl.analysis.peaks",
-    "Ieee952Fit": "benchctl.analysis.fit_model",
-    "Lines": "benchctl.analysis.peaks",
-    "NoiseTerm": "benchctl.analysis.fit_model",
-    "Psd": "benchctl.analysis.psd",
+    "BeatEstimate": "benchctl.analysis.beat.estimate",
+    "BenchPolyFit": "benchctl.analysis.fit.ieee952",
+    "Comb": "benchctl.analysis.comb.lines",
+    "Ieee952Fit": "benchctl.analysis.fit.model",
+    "Lines": "benchctl.analysis.comb.lines",
+    "NoiseTerm": "benchctl.analysis.fit.model",
+    "Psd": "benchctl.analysis.spectrum.welch",
     "RecordingAnalysis": "benchctl.analysis.pipeline",
-    "RepairedSource": "benchctl.analysis.torn",
-    "RepeatStats": "benchctl.analysis.repeats",
+    "RepairedSource": "benchctl.analysis.beat.torn",
+    "RepeatStats": "benchctl.analysis.rate.repeats",
     "RunAnalysis": "benchctl.analysis.pipeline",
-    "TornEventSource": "benchctl.analysis.torn",
-    "TornReads": "benchctl.analysis.torn",
-    "UpdateRateEstimate": "benchctl.analysis.update_rate",
-    "allan": "benchctl.analysis.allan",
+    "TornEventSource": "benchctl.analysis.beat.torn",
+    "TornReads": "benchctl.analysis.beat.torn",
+    "UpdateRateEstimate": "benchctl.analysis.rate.update_rate",
+    "allan": "benchctl.analysis.allan.deviation",
     "analyze_run": "benchctl.analysis.pipeline",
     "analyze_samples": "benchctl.analysis.pipeline",
-    "change_indices": "benchctl.analysis.repeats",
-    "comb_nperseg": "benchctl.analysis.comb_psd",
-    "comb_psd": "benchctl.analysis.comb_psd",
-    "comb_spacing": "benchctl.analysis.peaks",
-    "detect_comb": "benchctl.analysis.comb",
-    "detect_torn": "benchctl.analysis.torn",
-    "effective_update_rate_hz": "benchctl.analysis.repeats",
-    "estimate_torn_beat": "benchctl.analysis.beat",
-    "estimate_update_rate": "benchctl.analysis.update_rate",
-    "find_lines": "benchctl.analysis.peaks",
-    "fit_bench_poly": "benchctl.analysis.fit",
-    "fit_ieee952": "benchctl.analysis.fit",
-    "host_payload_bits_per_s": "benchctl.analysis.repeats",
-    "mcu_payload_bits_per_s": "benchctl.analysis.repeats",
-    "noise_density_ug_rthz": "benchctl.analysis.psd",
-    "psd_peak_interval": "benchctl.analysis.comb",
-    "repair": "benchctl.analysis.torn",
-    "repeat_stats": "benchctl.analysis.repeats",
-    "repeat_stats_from_histogram": "benchctl.analysis.repeats",
-    "tau_grid": "benchctl.analysis.allan_core",
-    "torn_indices": "benchctl.analysis.torn",
-    "torn_mask": "benchctl.analysis.torn",
-    "welch_psd": "benchctl.analysis.psd",
+    "change_indices": "benchctl.analysis.rate.repeats",
+    "comb_nperseg": "benchctl.analysis.comb.psd",
+    "comb_psd": "benchctl.analysis.comb.psd",
+    "comb_spacing": "benchctl.analysis.comb.lines",
+    "detect_comb": "benchctl.analysis.comb.detect",
+    "detect_torn": "benchctl.analysis.beat.torn",
+    "effective_update_rate_hz": "benchctl.analysis.rate.repeats",
+    "estimate_torn_beat": "benchctl.analysis.beat.estimate",
+    "estimate_update_rate": "benchctl.analysis.rate.update_rate",
+    "find_lines": "benchctl.analysis.comb.lines",
+    "fit_bench_poly": "benchctl.analysis.fit.ieee952",
+    "fit_ieee952": "benchctl.analysis.fit.ieee952",
+    "host_payload_bits_per_s": "benchctl.analysis.rate.repeats",
+    "mcu_payload_bits_per_s": "benchctl.analysis.rate.repeats",
+    "noise_density_ug_rthz": "benchctl.analysis.spectrum.welch",
+    "psd_peak_interval": "benchctl.analysis.comb.detect",
+    "repair": "benchctl.analysis.beat.torn",
+    "repeat_stats": "benchctl.analysis.rate.repeats",
+    "repeat_stats_from_histogram": "benchctl.analysis.rate.repeats",
+    "tau_grid": "benchctl.analysis.allan.core",
+    "torn_indices": "benchctl.analysis.beat.torn",
+    "torn_mask": "benchctl.analysis.beat.torn",
+    "welch_psd": "benchctl.analysis.spectrum.welch",
 }
 
 
@@ -74,32 +74,10 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
-    from benchctl.analysis.allan import AllanResult, allan
-    from benchctl.analysis.allan_core import tau_grid
-    from benchctl.analysis.beat import BeatEstimate, estimate_torn_beat
-    from benchctl.analysis.comb import detect_comb, psd_peak_interval
-    from benchctl.analysis.comb_psd import comb_nperseg, comb_psd
-    from benchctl.analysis.fit import BenchPolyFit, fit_bench_poly, fit_ieee952
-    from benchctl.analysis.fit_model import Ieee952Fit, NoiseTerm
-    from benchctl.analysis.peaks import Comb, Lines, comb_spacing, find_lines
-    from benchctl.analysis.pipeline import (
-        RecordingAnalysis,
-        RunAnalysis,
-        analyze_run,
-        analyze_samples,
-    )
-    from benchctl.analysis.psd import Psd, noise_density_ug_rthz, welch_psd
-    from benchctl.analysis.repeats import (
-        RepeatStats,
-        change_indices,
-        effective_update_rate_hz,
-        host_payload_bits_per_s,
-        mcu_payload_bits_per_s,
-        repeat_stats,
-        repeat_stats_from_histogram,
-    )
-    from benchctl.analysis.settings import AnalysisSettings
-    from benchctl.analysis.torn import (
+    from benchctl.analysis.allan.core import tau_grid
+    from benchctl.analysis.allan.deviation import AllanResult, allan
+    from benchctl.analysis.beat.estimate import BeatEstimate, estimate_torn_beat
+    from benchctl.analysis.beat.torn import (
         RepairedSource,
         TornEventSource,
         TornReads,
@@ -108,7 +86,29 @@ if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
         torn_indices,
         torn_mask,
     )
-    from benchctl.analysis.update_rate import UpdateRateEstimate, estimate_update_rate
+    from benchctl.analysis.comb.detect import detect_comb, psd_peak_interval
+    from benchctl.analysis.comb.lines import Comb, Lines, comb_spacing, find_lines
+    from benchctl.analysis.comb.psd import comb_nperseg, comb_psd
+    from benchctl.analysis.fit.ieee952 import BenchPolyFit, fit_bench_poly, fit_ieee952
+    from benchctl.analysis.fit.model import Ieee952Fit, NoiseTerm
+    from benchctl.analysis.pipeline import (
+        RecordingAnalysis,
+        RunAnalysis,
+        analyze_run,
+        analyze_samples,
+    )
+    from benchctl.analysis.rate.repeats import (
+        RepeatStats,
+        change_indices,
+        effective_update_rate_hz,
+        host_payload_bits_per_s,
+        mcu_payload_bits_per_s,
+        repeat_stats,
+        repeat_stats_from_histogram,
+    )
+    from benchctl.analysis.rate.update_rate import UpdateRateEstimate, estimate_update_rate
+    from benchctl.analysis.settings import AnalysisSettings
+    from benchctl.analysis.spectrum.welch import Psd, noise_density_ug_rthz, welch_psd
 
 __all__ = [
     "AllanResult",

@@ -8,7 +8,7 @@
 
 Beat = |f_update − k·f_frame|, k = round(f_update/f_frame) (:func:`benchctl.bench.timing.beat_hz`):
 from the change-instant update-rate estimate when reads oversample (≥ 2 frames per update),
-else from the torn-event series (:func:`benchctl.analysis.beat.estimate_torn_beat`, alias
+else from the torn-event series (:func:`benchctl.analysis.beat.estimate.estimate_torn_beat`, alias
 resolved with the *nominal* ODR), else the comb spacing of the sample PSD. It is compared with
 the predicted beat (``beat_agrees``). Runs are analysed twice when torn reads exist: repaired
 (``recording``, the default) and raw (``recording_raw``, torn spikes kept).
@@ -21,17 +21,23 @@ from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 from benchctl.analysis._base import Result, SampleSource
-from benchctl.analysis.allan import AllanResult, allan
-from benchctl.analysis.beat import BeatEstimate, estimate_torn_beat
-from benchctl.analysis.beat_select import select_beat
-from benchctl.analysis.comb import psd_peak_interval
-from benchctl.analysis.comb_expect import run_comb_check
+from benchctl.analysis.allan.deviation import AllanResult, allan
+from benchctl.analysis.beat.estimate import BeatEstimate, estimate_torn_beat
+from benchctl.analysis.beat.select import select_beat
+from benchctl.analysis.beat.torn import (
+    RepairedSource,
+    TornEventSource,
+    TornReads,
+    detect_torn,
+    torn_indices,
+)
+from benchctl.analysis.comb.detect import psd_peak_interval
+from benchctl.analysis.comb.expect import run_comb_check
+from benchctl.analysis.comb.lines import Comb, Lines, find_lines
 from benchctl.analysis.filtered import FilteredAnalysis, analyse_filters
-from benchctl.analysis.fit import BenchPolyFit, fit_bench_poly, fit_ieee952
-from benchctl.analysis.fit_model import Ieee952Fit
-from benchctl.analysis.peaks import Comb, Lines, find_lines
-from benchctl.analysis.psd import Psd, noise_density_ug_rthz, welch_psd
-from benchctl.analysis.repeats import (
+from benchctl.analysis.fit.ieee952 import BenchPolyFit, fit_bench_poly, fit_ieee952
+from benchctl.analysis.fit.model import Ieee952Fit
+from benchctl.analysis.rate.repeats import (
     RepeatStats,
     change_indices,
     effective_update_rate_hz,
@@ -39,15 +45,9 @@ from benchctl.analysis.repeats import (
     mcu_payload_bits_per_s,
     repeat_stats_from_histogram,
 )
+from benchctl.analysis.rate.update_rate import UpdateRateEstimate, estimate_update_rate
 from benchctl.analysis.settings import AnalysisSettings
-from benchctl.analysis.torn import (
-    RepairedSource,
-    TornEventSource,
-    TornReads,
-    detect_torn,
-    torn_indices,
-)
-from benchctl.analysis.update_rate import UpdateRateEstimate, estimate_update_rate
+from benchctl.analysis.spectrum.welch import Psd, noise_density_ug_rthz, welch_psd
 
 MAX_CHANGES_KEPT = 4_000_000
 
@@ -97,7 +97,7 @@ class RunAnalysis(Result):
     measured vs ``beat_predicted_hz`` within the tolerance (None: nothing to compare);
     ``notes``: one sentence per remark (disagreements, ambiguities, cross-checks).
     ``comb_expected_hz``: the spacing a read-synchronous comb has in the sample PSD
-    (:mod:`benchctl.analysis.comb_expect`; = the beat only when reads do not oversample);
+    (:mod:`benchctl.analysis.comb.expect`; = the beat only when reads do not oversample);
     ``comb_agrees``: the detected comb is at it; ``comb_read_synchronous``: at it or following
     from it by a fold or a small ratio (both None without a comb or an update rate).
     """

@@ -154,7 +154,7 @@ def read_sync_comb_hz(frame_rate_hz: float, update_rate_hz_: float) -> tuple[flo
     sample PSD (sampled at the updates, read at f_read): the beat when f_update ≥ f_read,
     |f_read − n·f_update| with n = round(f_read/f_update) when reads oversample. ``c`` is how
     much an error of the update rate moves Δ (1, resp. n). See
-    :mod:`benchctl.analysis.comb_expect`."""
+    :mod:`benchctl.analysis.comb.expect`."""
     f_r, f_u = float(frame_rate_hz), float(update_rate_hz_)
     if f_u <= 0 or f_r <= 0:
         raise ValueError("rates must be positive")

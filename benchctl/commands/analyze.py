@@ -5,7 +5,7 @@ One recording, analysed like one run of ``benchctl report`` (run files: from the
 with the analysis settings of the campaign stored in the file); the metrics are printed as
 lines (``--json``: the run's report.json entry on stdout; CSV input adds its ``timestamps``,
 ``torn`` and ``warnings`` sections). CSV warnings also go to stderr, one line each, and do not
-change the exit code. Thin: see :mod:`benchctl.report.csvanalysis`.
+change the exit code. Thin: see :mod:`benchctl.report.tools.analyze_csv`.
 """
 
 from __future__ import annotations
@@ -76,14 +76,19 @@ def register(app: typer.Typer) -> None:
         filters: FilterOption = None,
     ) -> None:
         """Analyse one run file or CSV recording and print its metrics."""
-        from benchctl.report.options import parse_filters, parse_sets
-        from benchctl.report.writers import run_to_json
+        from benchctl.report.compute.options import parse_filters, parse_sets
+        from benchctl.report.render.writers import run_to_json
 
         overrides = parse_sets(sets or [])
         extra = parse_filters(filters or [])
 
         if path.suffix.lower() == ".csv":
-            from benchctl.report.csvanalysis import CsvRequest, analyse_csv, csv_to_json, print_csv
+            from benchctl.report.tools.analyze_csv import (
+                CsvRequest,
+                analyse_csv,
+                csv_to_json,
+                print_csv,
+            )
 
             missing = [n for n, v in (("--column", column), ("--unit", unit)) if v is None]
             if rate is None and time_column is None:
@@ -119,7 +124,7 @@ def register(app: typer.Typer) -> None:
                 print_csv(result, sys.stdout)
             run = result.report
         else:
-            from benchctl.report.single import analyse_run_file, print_run
+            from benchctl.report.tools.analyze_run import analyse_run_file, print_run
 
             given = (rate, column, unit, lsb_per_g, time_column, time_unit, repair_torn)
             if any(v is not None for v in given):
@@ -127,8 +132,8 @@ def register(app: typer.Typer) -> None:
                                   "--time-unit/--repair-torn apply to CSV input only")
             run = analyse_run_file(path, overrides, extra)
             if as_json:
-                from benchctl.report.curves import curves_to_json
-                from benchctl.report.writers import json_clean
+                from benchctl.report.compute.curves import curves_to_json
+                from benchctl.report.render.writers import json_clean
 
                 doc = {**run_to_json(run), "curves": json_clean(curves_to_json(run.curves))}
                 print(json.dumps(doc, indent=2, ensure_ascii=False))

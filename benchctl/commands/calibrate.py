@@ -1,7 +1,7 @@
 """``benchctl calibrate --bench CONFIG [--write NEW.yaml] [--json]``: measure the bench profile.
 
 Thin: :func:`benchctl.acquire.calibrate.measure` streams (under the bench lock), the fits are
-:mod:`benchctl.analysis.calibration` / :mod:`benchctl.analysis.calibration_summary`, and
+:mod:`benchctl.analysis.calibration.timing` / :mod:`benchctl.analysis.calibration.summary`, and
 ``--write`` is :func:`benchctl.acquire.calibrate.write_bench_config`. Prints one table of
 measured quantities (value, 1 σ uncertainty, old profile value, difference) and one of the
 measured frame periods against the old and the new profile; ``--json`` prints the same as a
@@ -27,13 +27,13 @@ from benchctl.acquire.calibrate import (
     measure,
     write_bench_config,
 )
-from benchctl.analysis.calibration import (
+from benchctl.analysis.calibration.summary import DEFAULT_TOLERANCE, Calibration, summarise
+from benchctl.analysis.calibration.timing import (
     ClockFit,
     PeriodPoint,
     fit_clock_factor,
     period_from_counters,
 )
-from benchctl.analysis.calibration_summary import DEFAULT_TOLERANCE, Calibration, summarise
 from benchctl.campaign.validation import load_bench
 from benchctl.errors import EXIT_BENCH_UNAVAILABLE, ConfigError
 

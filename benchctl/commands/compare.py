@@ -3,7 +3,7 @@
 A and B are results directories (as for ``benchctl report``) or run files (as for ``benchctl
 analyze``); both are analysed from their raw bytes, runs are paired (run id, else settings) and
 every metric both runs of a pair have is shown with its difference and % difference. Exit 1
-when a ``--tolerance`` is breached. Thin: see :mod:`benchctl.report.compare`.
+when a ``--tolerance`` is breached. Thin: see :mod:`benchctl.report.tools.compare`.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from benchctl.errors import EXIT_RUNS_FAILED, ConfigError
 
 def _runs(path: Path, jobs: int | None) -> tuple[list, str]:  # type: ignore[type-arg]
     if path.is_file():
-        from benchctl.report.single import analyse_run_file
+        from benchctl.report.tools.analyze_run import analyse_run_file
 
         return [analyse_run_file(path)], str(path)
     if not path.exists():
@@ -56,7 +56,7 @@ def register(app: typer.Typer) -> None:
         ] = False,
     ) -> None:
         """Compare the metrics of two results directories or run files."""
-        from benchctl.report import compare as cmp_mod
+        from benchctl.report.tools import compare as cmp_mod
 
         tolerances = cmp_mod.parse_tolerances(tolerance or [])
         if out is not None and out.suffix.lower() not in (".html", ".htm"):
@@ -74,7 +74,7 @@ def register(app: typer.Typer) -> None:
             print(f"benchctl: warning: --tolerance {m}: no pair has this metric in both runs",
                   file=sys.stderr)
         if out is not None:
-            from benchctl.report.writers import atomic_write_text
+            from benchctl.report.render.writers import atomic_write_text
 
             try:
                 out.parent.mkdir(parents=True, exist_ok=True)

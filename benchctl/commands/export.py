@@ -1,7 +1,7 @@
 """``benchctl export RUN.h5|RESULTS_DIR``: curves, samples and metrics as CSV/NPZ (+ Kalibr).
 
 A run file is analysed like ``benchctl analyze`` does; a results directory like ``benchctl
-report`` does (every run, in parallel). Thin: see :mod:`benchctl.report.export`.
+report`` does (every run, in parallel). Thin: see :mod:`benchctl.report.tools.export`.
 """
 
 from __future__ import annotations
@@ -39,9 +39,9 @@ def register(app: typer.Typer) -> None:
         ] = None,
     ) -> None:
         """Write a run's (or a campaign's) curves, samples and metrics for other tools."""
-        from benchctl.report.export import export_runs
         from benchctl.report.service import build_report
-        from benchctl.report.single import analyse_run_file
+        from benchctl.report.tools.analyze_run import analyse_run_file
+        from benchctl.report.tools.export import export_runs
 
         if not source.exists():
             raise ConfigError(f"{source}: not found (expected a run file or results directory)")

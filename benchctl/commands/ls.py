@@ -2,7 +2,7 @@
 
 Per run directory: the UTC stamp, the run counts (complete/failed/aborted/pending, from
 summary.json, else the journal, else the run files) and report.html when it exists. Thin: see
-:mod:`benchctl.report.listing`.
+:mod:`benchctl.report.tools.listing`.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ def register(app: typer.Typer) -> None:
         ] = False,
     ) -> None:
         """List campaigns, their run directories, run counts and reports."""
-        from benchctl.report.listing import list_results, listing_json
+        from benchctl.report.tools.listing import list_results, listing_json
 
         campaigns = list_results(folder)
         if as_json:

@@ -6,14 +6,15 @@ from typing import Annotated
 
 import typer
 
-#: ``--set KEY=VALUE`` (repeatable): one analysis setting (benchctl.report.options.parse_sets)
+#: ``--set KEY=VALUE`` (repeatable): one analysis setting
+#: (benchctl.report.compute.options.parse_sets)
 SetOption = Annotated[
     list[str] | None,
     typer.Option("--set", help="override an analysis setting: key=value (repeatable)"),
 ]
 
 #: ``--filter NAME[:k=v,...]`` (repeatable): one noise-reduction filter, added after the
-#: campaign's own ``analysis.filters`` (benchctl.report.options.parse_filters)
+#: campaign's own ``analysis.filters`` (benchctl.report.compute.options.parse_filters)
 FilterOption = Annotated[
     list[str] | None,
     typer.Option("--filter", help="add a noise-reduction filter NAME[:k=v,...] "

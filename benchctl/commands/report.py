@@ -55,11 +55,11 @@ def register(app: typer.Typer) -> None:
         ] = None,
     ) -> None:
         """Analyse a campaign's runs from their raw data and write the report."""
-        from benchctl.report.options import make_selection, parse_filters, parse_sets
-        from benchctl.report.pool import check_interrupted, interrupt_on_signals
+        from benchctl.report.compute.options import make_selection, parse_filters, parse_sets
+        from benchctl.report.compute.pool import check_interrupted, interrupt_on_signals
         from benchctl.report.progress import report_progress
+        from benchctl.report.render.terminal import print_report
         from benchctl.report.service import build_report, print_check, write_outputs
-        from benchctl.report.terminal import print_report
 
         with interrupt_on_signals():  # SIGINT/SIGTERM: workers ended, no temp file left, 130
             selection = make_selection(only, select)
@@ -72,7 +72,7 @@ def register(app: typer.Typer) -> None:
             written = write_outputs(report, out)
         print_report(report, sys.stdout)
         if report.selection:
-            from benchctl.report.options import selection_text
+            from benchctl.report.compute.options import selection_text
 
             print("selection: " + selection_text(report.selection, report.selection["runs"],
                                                  report.selection["of"]))

@@ -72,7 +72,7 @@ def validate_one(path: Path, bench: Path | None = None) -> str:
 def check_report_sections(path: Path) -> None:
     """Validate the campaign's ``analysis:`` settings and ``limits:`` metric names as the
     report will (ConfigError ``file:line:col: …``), so a typo fails before an overnight run."""
-    from benchctl.report.campaign_info import load_campaign_info
+    from benchctl.report.compute.campaign_info import load_campaign_info
 
     load_campaign_info(Path(path), None, str(path))
 

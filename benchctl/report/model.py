@@ -1,6 +1,6 @@
 """What the report renders: per-run results and the campaign around them (plain data).
 
-Produced by :mod:`benchctl.report.batch` (one :class:`RunReport` per run file, computed in a
+Produced by :mod:`benchctl.report.compute.batch` (one :class:`RunReport` per run file, computed in a
 worker process, so everything here pickles cheaply: arrays are already reduced to plot size),
 consumed by the renderers in :mod:`benchctl.report` (HTML, JSON, CSV, terminal).
 """
@@ -60,14 +60,15 @@ class RunReport:
     #: fitted Allan-deviation models evaluated at adev.x (label -> µg)
     adev_fits: dict[str, np.ndarray] = field(default_factory=dict)
     fit_terms: list[FitTerm] = field(default_factory=list)
-    #: noise-reduction filters: before/after rows (:func:`benchctl.report.compute.filter_rows`)
+    #: noise-reduction filters: before/after rows
+    #: (:func:`benchctl.report.compute.outcome.filter_rows`)
     filters: list[dict[str, Any]] = field(default_factory=list)
     #: analysis settings actually used (validated model dumped to a dict)
     analysis_settings: dict[str, Any] = field(default_factory=dict)
     #: bench profile as stored with the run (BenchConfig dump), for predictions
     bench: dict[str, Any] = field(default_factory=dict)
-    #: every curve at full resolution (name -> Curve, :mod:`benchctl.report.curves`): exported
-    #: to curves.h5 and by ``benchctl export``
+    #: every curve at full resolution (name -> Curve, :mod:`benchctl.report.compute.curves`):
+    #: exported to curves.h5 and by ``benchctl export``
     curves: dict[str, Any] = field(default_factory=dict)
     #: the run's plots as inline SVG, rendered in the worker process (kind -> svg text)
     svgs: dict[str, str] = field(default_factory=dict)
@@ -115,7 +116,7 @@ class CampaignReport:
     campaign_path: str | None = None
     #: the run selection the report covers (``--only``/``-k``; None: every run)
     selection: dict[str, Any] | None = None
-    #: the campaign's ``expect:`` judged per matching run (:mod:`benchctl.report.expect`)
+    #: the campaign's ``expect:`` judged per matching run (:mod:`benchctl.report.compute.expect`)
     expectations: list[ExpectationResult] = field(default_factory=list)
 
     @property

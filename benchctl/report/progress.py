@@ -1,6 +1,7 @@
 """Progress of ``benchctl report`` on stderr: a rich bar on a terminal, else one line per 10 %.
 
-Used as the ``progress(done, total)`` callback of :func:`benchctl.report.batch.analyse_files`.
+Used as the ``progress(done, total)`` callback of
+:func:`benchctl.report.compute.batch.analyse_files`.
 """
 
 from __future__ import annotations

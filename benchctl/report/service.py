@@ -11,14 +11,20 @@ from typing import Any, TextIO
 
 from benchctl.acquire.runfile import RunData, read_run
 from benchctl.errors import ConfigError, OutputError
-from benchctl.report import batch, html, writers
-from benchctl.report import expect as expect_mod
-from benchctl.report import limits as limits_mod
-from benchctl.report.campaign_info import CampaignInfo, campaign_copy_for, load_campaign_info
-from benchctl.report.curves import write_curves
-from benchctl.report.export import run_key
+from benchctl.report.compute import batch
+from benchctl.report.compute import expect as expect_mod
+from benchctl.report.compute import limits as limits_mod
+from benchctl.report.compute.campaign_info import (
+    CampaignInfo,
+    campaign_copy_for,
+    load_campaign_info,
+)
+from benchctl.report.compute.curves import write_curves
+from benchctl.report.compute.options import Selection, apply_overrides
 from benchctl.report.model import CampaignReport
-from benchctl.report.options import Selection, apply_overrides
+from benchctl.report.render import writers
+from benchctl.report.render.html import page as html
+from benchctl.report.tools.export import run_key
 
 CURVES_H5 = "curves.h5"
 REPORT_HTML = "report.html"
@@ -49,10 +55,10 @@ def build_report(results_dir: Path | None, *, jobs: int | None = None,
     (with the reason) and the other runs are reported. Only when no run file is readable is
     that an error (exit 2, one line naming the first bad file).
 
-    ``sets``: ``--set`` overrides of the analysis settings (:mod:`benchctl.report.options`);
+    ``sets``: ``--set`` overrides of the analysis settings (:mod:`benchctl.report.compute.options`);
     ``filters``: ``--filter`` specs, appended to the settings' ``filters``;
     ``selection``: only the runs it matches are analysed and reported; ``progress``: passed to
-    :func:`benchctl.report.batch.analyse_files`.
+    :func:`benchctl.report.compute.batch.analyse_files`.
     """
     folder = batch.resolve_results_dir(results_dir)
     paths = batch.discover_run_files(folder)

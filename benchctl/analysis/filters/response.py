@@ -39,7 +39,7 @@ from scipy import signal
 from scipy.integrate import trapezoid
 
 from benchctl.analysis._base import Result
-from benchctl.analysis.allan import allan
+from benchctl.analysis.allan.deviation import allan
 from benchctl.analysis.filters.apply import apply_filter
 from benchctl.analysis.filters.kalman import kalman_noise, steady_response
 from benchctl.analysis.filters.spec import (

@@ -1,0 +1,183 @@
+"""Where a read-synchronous comb must sit in the sample PSD, and whether the detected one does.
+
+The working hypothesis of docs/simulator.md: each read cycle (rate f_r, the frame rate)
+disturbs the sensor, which samples the disturbance at its own update instants (rate f_u), and
+the host reads the held updates at f_r. A disturbance periodic at f_r has lines at h·f_r; the
+update instants alias them to h·f_r mod f_u, and reading at f_r folds them into [0, f_r/2].
+The lines that reach the sample PSD are the lattice |m·f_u − n·f_r| (Hz), and its comb from
+0 Hz has the **expected spacing** (:func:`expected_comb_spacing_hz`):
+
+* f_u ≥ f_r (reads skip updates or just keep up): Δ = |f_u − k·f_r|, k = round(f_u/f_r) —
+  the beat;
+* f_u < f_r (reads oversample): Δ = |f_r − n·f_u|, n = round(f_r/f_u) — *not* the beat,
+  which is f_u itself there (k = 0). Example: ODR 100 Hz (f_u 97.2 Hz) at 19200 baud
+  (f_r 576.58 Hz): Δ = |576.58 − 6·97.2| = 6.62 Hz.
+
+Far from synchronism the teeth j·Δ fold about f_r/2 and the folded teeth |j·Δ − n·f_r| can
+themselves lie on a finer comb from 0 Hz (ODR 3200 @ 76800 baud: Δ = 805.3 Hz, every third
+tooth folds onto multiples of |3Δ − f_r| = 110.9 Hz), which the comb detector may report.
+:func:`check_comb` compares the detected spacing with Δ and names such a relation (a folded
+tooth, or a harmonic/sub-harmonic p/q·Δ) instead of leaving a confident wrong number.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from benchctl.analysis.beat.estimate import BeatEstimate
+from benchctl.analysis.comb.lines import Comb
+from benchctl.analysis.rate.update_rate import UpdateRateEstimate
+from benchctl.analysis.settings import AnalysisSettings
+from benchctl.bench.timing import read_sync_comb_hz
+
+#: largest tooth number j and harmonic numbers p, q tried to explain a detected spacing
+MAX_FOLD_TOOTH = 256
+MAX_RATIO = 4
+#: largest total chance that an unrelated spacing matches one of the relations tried
+RELATION_CHANCE = 0.01
+#: a search stopped by the chance budget before this order cannot call a spacing unrelated
+MIN_DECIDED_ORDER = 16
+#: relative systematic error allowed on a detected spacing (a folded lattice is not an exact
+#: comb: its fitted spacing is off by up to ~0.15 % on the simulator)
+SPACING_SYSTEMATIC = 2e-3
+
+
+def expected_comb_spacing_hz(update_rate_hz: float, frame_rate_hz: float) -> tuple[float, int]:
+    """(Δ Hz, multiplier c) of a read-synchronous comb (module docstring); c is how much an
+    error in the update rate moves Δ (1 when reads skip, n = round(f_r/f_u) when they
+    oversample). The formula is :func:`benchctl.bench.timing.read_sync_comb_hz`."""
+    return read_sync_comb_hz(frame_rate_hz, update_rate_hz)
+
+
+@dataclass(frozen=True)
+class CombCheck:
+    """``expected_hz`` (Δ), ``tolerance_hz`` used, ``agrees`` (detected within it),
+    ``relation`` (how the detected spacing follows from Δ when it does not agree, else None)
+    ``note`` (one sentence for the report when it does not agree) and ``decidable`` (False
+    when the update rate is too uncertain to relate the spacing to Δ)."""
+
+    expected_hz: float
+    tolerance_hz: float
+    agrees: bool
+    relation: str | None
+    note: str | None
+    decidable: bool = True
+
+    @property
+    def read_synchronous(self) -> bool | None:
+        """The detected comb is at Δ or follows from it (a folded tooth, a small ratio); None
+        when that cannot be decided (:func:`_relation`)."""
+        if self.agrees or self.relation is not None:
+            return True
+        return False if self.decidable else None
+
+
+def check_comb(spacing_hz: float, spacing_stderr_hz: float | None, update_rate_hz: float,
+               update_rate_err_hz: float, frame_rate_hz: float,
+               rel_tolerance: float, delta_err_hz: float | None = None,
+               source: str | None = None) -> CombCheck:
+    """Compare a detected comb spacing (Hz) with the read-synchronous Δ.
+
+    Tolerance = max(``rel_tolerance``·Δ, σ_Δ, 3·``spacing_stderr_hz``), σ_Δ = c·
+    ``update_rate_err_hz`` (the uncertainty of the update rate used: measured, a few standard
+    errors; predicted, the profile's allowance) unless ``delta_err_hz`` gives it directly (a
+    measured beat). A tolerance above Δ/2 cannot tell anything apart: the check is then
+    undecided (``read_synchronous`` None). ``source``: what Δ was computed from, for the note
+    (default: the update rate and the frame rate)."""
+    delta, c = expected_comb_spacing_hz(update_rate_hz, frame_rate_hz)
+    source = source or (f"from the update rate {update_rate_hz:.7g} Hz and the frame rate "
+                        f"{frame_rate_hz:.7g} Hz")
+    sigma_delta = c * update_rate_err_hz if delta_err_hz is None else delta_err_hz
+    tol = max(rel_tolerance * delta, sigma_delta, 3.0 * (spacing_stderr_hz or 0.0))
+    if tol > 0.5 * delta:
+        note = (f"sample-PSD comb spacing {spacing_hz:.6g} Hz cannot be compared with the "
+                f"read-synchronous spacing {delta:.6g} Hz: that is known only to ±{tol:.3g} Hz "
+                f"({source}, the update rate to ±{update_rate_err_hz:.3g} Hz)")
+        return CombCheck(delta, tol, False, None, note, False)
+    if abs(spacing_hz - delta) <= tol:
+        return CombCheck(delta, tol, True, None, None)
+    relation, order = _relation(spacing_hz, spacing_stderr_hz or 0.0, delta, sigma_delta,
+                                frame_rate_hz, update_rate_hz, update_rate_err_hz)
+    decidable = relation is not None or order >= MIN_DECIDED_ORDER
+    if relation:
+        why = f" = {relation}"
+    elif decidable:
+        why = f", not related to it by a fold of order ≤ {order} or a small ratio"
+    else:
+        why = (f"; with the update rate known to ±{update_rate_err_hz:.3g} Hz a relation to it "
+               "cannot be told from a coincidence")
+    note = (f"sample-PSD comb spacing {spacing_hz:.6g} Hz is not the read-synchronous spacing "
+            f"{delta:.6g} Hz ({source}; tolerance ±{tol:.3g} Hz){why}")
+    return CombCheck(delta, tol, False, relation, note, decidable)
+
+
+def _relation(s: float, se_s: float, delta: float, sigma_delta: float, f_r: float, f_u: float,
+              err_u: float) -> tuple[str | None, int]:
+    """(relation, order searched): the simplest relation of the detected spacing ``s`` to Δ —
+    a folded tooth |j·Δ − n·f_frame| or |j·Δ − n·f_update| (j = 2…:data:`MAX_FOLD_TOOTH`) or
+    a ratio p/q·Δ (p, q ≤ :data:`MAX_RATIO`), in order of complexity (j, resp. p + q), each
+    within its propagated allowance a (j·σ_Δ, + n·σ_u about the update rate, + the larger of
+    3 s.e. of ``s`` and :data:`SPACING_SYSTEMATIC`·s).
+
+    Look-elsewhere: every candidate tried adds the chance 2a/(f_frame/2) that an unrelated
+    spacing matches it; the search stops once the total would exceed
+    :data:`RELATION_CHANCE` (a poorly known update rate leaves few orders), and the order
+    reached is returned with no relation."""
+    slack = max(3.0 * se_s, SPACING_SYSTEMATIC * s) + 1e-6 * max(f_r, f_u)
+    chance = 0.0
+    for order in range(2, MAX_FOLD_TOOTH + 1):
+        cands: list[tuple[float, float, str]] = []  # (value, allowance, text)
+        for base, name, err_b in ((f_r, "f_frame", 0.0), (f_u, "f_update", err_u)):
+            n = round(order * delta / base)
+            if n >= 1:
+                about = "the frame rate" if name == "f_frame" else "the update rate"
+                allow = order * sigma_delta + n * err_b + slack
+                cands.append((abs(order * delta - n * base), allow,
+                              f"|{order}·Δ − {n}·{name}|: tooth {order} of the comb folded about "
+                              f"{about} (its fundamental is Δ = {delta:.6g} Hz)"))
+        for q in range(1, MAX_RATIO + 1):
+            p = order - q
+            if 1 <= p <= MAX_RATIO and p != q and math.gcd(p, q) == 1:
+                kind = "a harmonic" if q == 1 else "a sub-harmonic" if p == 1 else "a ratio"
+                cands.append((p * delta / q, p / q * sigma_delta + slack,
+                              f"{p}/{q}·Δ: {kind} of the read-synchronous spacing"))
+        for value, allow, text in cands:
+            chance += 4.0 * allow / f_r
+            if chance > RELATION_CHANCE:
+                return None, order - 1
+            if abs(s - value) <= allow:
+                return text, order
+    return None, MAX_FOLD_TOOTH
+
+
+def run_comb_check(comb: Comb, est: UpdateRateEstimate, tb: BeatEstimate, frame_rate_hz: float,
+                   update_rate_predicted_hz: float | None,
+                   s: AnalysisSettings) -> tuple[float | None, CombCheck | None]:
+    """(Δ Hz, check) for a bench run: Δ from the best update rate available — the change-instant
+    estimate (± 3 standard errors), else the torn-event one (± 3 s.e.), else, when the
+    torn-event beat is measured with its alias order k ≥ 1 but not its sign, Δ = that beat
+    (± 3 s.e.; the update rate k·f_r ± beat, sign unknown, only places the folds), else the
+    prediction (± ``beat_tolerance_update`` of it); Δ None without any; the check None without
+    a detected comb."""
+    delta_err: float | None = None
+    source: str | None = None
+    if est.observable and est.update_rate_hz is not None:
+        f_u, err = est.update_rate_hz, 3.0 * (est.update_rate_stderr_hz or 0.0)
+    elif tb.found and not tb.ambiguous and tb.update_rate_hz is not None:
+        f_u, err = tb.update_rate_hz, 3.0 * (tb.update_rate_stderr_hz or 0.0)
+    elif (tb.found and not tb.ambiguous and tb.beat_hz is not None and tb.alias_order
+          and tb.alias_order >= 1):
+        f_u, err = tb.alias_order * frame_rate_hz + tb.beat_hz, 2.0 * tb.beat_hz
+        delta_err = 3.0 * (tb.beat_stderr_hz or 0.0)
+        source = (f"the torn-event beat, alias order k = {tb.alias_order}, its sign and so the "
+                  "update rate unresolved")
+    elif update_rate_predicted_hz:
+        f_u, err = update_rate_predicted_hz, s.beat_tolerance_update * update_rate_predicted_hz
+    else:
+        return None, None
+    if not comb.found or comb.spacing_hz is None:
+        return expected_comb_spacing_hz(f_u, frame_rate_hz)[0], None
+    chk = check_comb(comb.spacing_hz, comb.spacing_stderr_hz, f_u, err, frame_rate_hz,
+                     s.beat_tolerance, delta_err, source)
+    return chk.expected_hz, chk

@@ -1,0 +1,1 @@
+"""report.html: page (the self-contained page) and filters (the filter sections)."""

@@ -1,0 +1,189 @@
+"""report.html: one self-contained page (inline CSS, inline SVG plots, no scripts or fonts).
+
+The page opens offline: nothing is fetched, so it can be mailed or archived with the data.
+"""
+
+from __future__ import annotations
+
+import html
+import os
+from pathlib import Path
+
+from benchctl.report.compute.filters_campaign import campaign_filter_table
+from benchctl.report.compute.mechanism import mechanism_verdict
+from benchctl.report.compute.options import selection_text
+from benchctl.report.metrics import unit_of
+from benchctl.report.model import CampaignReport, RunReport
+from benchctl.report.render.html.filters import (
+    campaign_filters_html,
+    filter_figures_html,
+    filters_html,
+)
+from benchctl.report.render.plots import campaign as plots_campaign
+from benchctl.report.render.plots import filters as plots_filters
+from benchctl.report.render.plots import run as plots
+from benchctl.report.tables import (
+    Table,
+    cell_text,
+    expectations_table,
+    failures_table,
+    key_summary_table,
+    run_metrics_table,
+    summary_table,
+)
+
+CSS = """
+body{font-family:sans-serif;margin:1.5em;color:#222;max-width:1200px}
+h1{font-size:1.5em}h2{font-size:1.25em;border-bottom:1px solid #ccc;margin-top:2em}
+h3{font-size:1.05em}
+table{border-collapse:collapse;font-size:0.8em;margin:0.5em 0}
+details.full{overflow-x:auto;max-width:100%}
+th,td{border:1px solid #ccc;padding:2px 6px;text-align:right;white-space:nowrap}
+th{background:#f0f0f0}td.t{text-align:left}
+.bad{color:#a00}.ok{color:#060}.err{white-space:pre-wrap;text-align:left}
+figure{margin:0.5em 0}figure svg{max-width:100%;height:auto}
+.meta{font-size:0.85em;color:#555}
+section.run{border-left:3px solid #ddd;padding-left:1em;margin:1em 0}
+"""
+
+
+def _e(text: object) -> str:
+    return html.escape(str(text), quote=True)
+
+
+def table_html(table: Table, css_class: str) -> str:
+    """An HTML table; text columns are left-aligned."""
+    head = "".join(f"<th>{_e(c.title)}</th>" for c in table.columns)
+    body = []
+    for row in table.rows:
+        cells = []
+        for c in table.columns:
+            v = row.get(c.key)
+            text = cell_text(c, v)
+            cls = "t" if not isinstance(v, int | float) or isinstance(v, bool) else ""
+            if c.key == "error":
+                cls = "err"
+            cells.append(f'<td class="{cls}">{_e(text)}</td>' if cls else f"<td>{_e(text)}</td>")
+        body.append("<tr>" + "".join(cells) + "</tr>")
+    return (f'<table class="{css_class}"><thead><tr>{head}</tr></thead>'
+            f"<tbody>{''.join(body)}</tbody></table>")
+
+
+def _figure(svg: str | None, caption: str, kind: str) -> str:
+    if not svg:
+        return ""
+    return (f'<figure class="plot" data-plot="{kind}">{svg}'
+            f"<figcaption>{_e(caption)}</figcaption></figure>")
+
+
+def run_section(run: RunReport) -> str:
+    """One run: identity, raw-data check, metrics table and its three plots."""
+    s = run.settings
+    title = (f"Run {run.index} · {run.run_id} · ODR {s.get('odr_hz', '?')} Hz · "
+             f"{s.get('usart_baud', '?')} baud · axis {s.get('axis', '?')}")
+    parts = [f'<section class="run" id="run-{_e(run.run_id)}"><h3>{_e(title)}</h3>',
+             f'<p class="meta">file: {_e(os.path.basename(run.path))} · status: {_e(run.status)}'
+             f" · {_e(run.raw_check)}</p>"]
+    parts.append(table_html(run_metrics_table(run), "metrics"))
+    for note in run.notes:
+        parts.append(f'<p class="meta">note: {_e(note)}</p>')
+    if run.peaks_hz:
+        shown = ", ".join(f"{p:.4g}" for p in run.peaks_hz[:30])
+        more = f" … ({len(run.peaks_hz)} total)" if len(run.peaks_hz) > 30 else ""
+        parts.append(f'<p class="meta">detected peaks [Hz]: {_e(shown)}{_e(more)}</p>')
+    if run.filters:
+        parts.append(filters_html(run.filters))
+    svgs = run.svgs or {**plots.run_svgs(run), **plots_filters.filter_svgs(run)}
+    parts.append(_figure(svgs.get("excerpt"), "time-series excerpt", "excerpt"))
+    parts.append(_figure(svgs.get("psd"), "ASD (log axes) with detected lines", "psd"))
+    parts.append(_figure(svgs.get("comb"), "ASD on a linear frequency axis over the first comb "
+                         "multiples", "comb"))
+    parts.append(_figure(svgs.get("torn"), "spectrum of the torn-event train", "torn"))
+    parts.append(_figure(svgs.get("adev"), "Allan deviation with CIs; fits over their fit range",
+                         "adev"))
+    if run.filters:
+        parts.append(filter_figures_html(run.filters, svgs))
+    parts.append("</section>")
+    return "\n".join(parts)
+
+
+def campaign_section(report: CampaignReport) -> str:
+    """Campaign-level plots: rate vs ODR, peak interval vs baud, noise vs swept parameters."""
+    good = report.good_runs
+    figs = [
+        _figure(plots.rate_vs_odr_svg(good), "effective update rate vs configured ODR", "rate"),
+        _figure(plots.peaks_vs_baud_svg(good), "peak interval vs achieved baud", "beat"),
+    ]
+    params = plots.swept_parameters(good)
+    figs.append(_figure(plots_campaign.overlay_adev_svg(good, params),
+                        "Allan deviation of every run", "overlay-adev"))
+    figs.append(_figure(plots_campaign.overlay_asd_svg(good, params),
+                        "ASD of every run", "overlay-asd"))
+    for p in params:
+        figs.append(_figure(plots_campaign.noise_vs_param_svg(good, p, unit_of),
+                            f"noise terms vs {p}", f"noise-{p}"))
+    verdict = mechanism_verdict(report.runs)
+    line = (f'<p class="verdict" data-verdict="{_e(verdict.verdict)}"><b>Comb mechanism: '
+            f"{_e(verdict.verdict)}</b> — {_e('; '.join(verdict.reasons))}</p>")
+    body = "\n".join(f for f in figs if f)
+    filters = campaign_filters_html(campaign_filter_table(good))
+    return f"<h2>Campaign</h2>\n{line}\n{expectations_html(report)}{filters}{body}"
+
+
+def expectations_html(report: CampaignReport) -> str:
+    """The campaign's ``expect:`` judged per run: measured vs expected ("" when none)."""
+    if not report.expectations:
+        return ""
+    bad = sum(not e.ok for e in report.expectations)
+    verdict = (f'<span class="bad">{bad} of {len(report.expectations)} not met</span>' if bad
+               else f'<span class="ok">all {len(report.expectations)} met</span>')
+    table = table_html(expectations_table(report), "expectations")
+    table = table.replace("<td>FAIL</td>", '<td class="bad">FAIL</td>')
+    table = table.replace('<td class="t">FAIL</td>', '<td class="t bad">FAIL</td>')
+    return f"<h3>Expected values: {verdict}</h3>\n{table}\n"
+
+
+def _selection_line(report: CampaignReport) -> str:
+    """``<br>selection: --only 3,5: 2 of 9 runs`` for a report of some runs (else empty)."""
+    sel = report.selection
+    if not sel:
+        return ""
+    return "<br>selection: " + _e(selection_text(sel, sel["runs"], sel["of"]))
+
+
+def render(report: CampaignReport) -> str:
+    """The whole page as text."""
+    bad = report.bad_runs
+    versions = ", ".join(f"{k} {v}" for k, v in sorted(report.versions.items()))
+    settings = ", ".join(f"{k}={v}" for k, v in sorted(report.analysis_settings.items()))
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>benchctl report: {_e(report.campaign_name)}</title>",
+        f"<style>{CSS}</style></head><body>",
+        f"<h1>benchctl report: {_e(report.campaign_name)}</h1>",
+        f'<p class="meta">results: {_e(report.results_dir)} · generated {_e(report.generated_utc)}'
+        f" · {len(report.runs)} runs ({len(report.good_runs)} analysed, {len(bad)} failed)"
+        f"{_selection_line(report)}"
+        f"<br>versions: {_e(versions)}<br>analysis settings: {_e(settings)}</p>",
+        "<h2>Summary</h2>",
+        table_html(key_summary_table(report), "summary"),
+        '<details class="full"><summary>all settings and metrics (full table)</summary>',
+        table_html(summary_table(report), "summary-full"),
+        "</details>",
+    ]
+    if bad:
+        parts += ['<h2 class="bad">Failed, aborted and unreadable runs</h2>',
+                  table_html(failures_table(report), "failures")]
+    parts.append(campaign_section(report))
+    parts.append("<h2>Runs</h2>")
+    parts += [run_section(r) for r in report.good_runs]
+    parts.append("</body></html>")
+    return "\n".join(p for p in parts if p)
+
+
+def write_html(report: CampaignReport, path: Path) -> Path:
+    """Write report.html atomically (unique temp file, fsync, os.replace, dir fsync)."""
+    from benchctl.report.render.writers import atomic_write_text
+
+    return atomic_write_text(path, render(report))

@@ -1,0 +1,349 @@
+"""Matplotlib figures of the report, returned as inline SVG text (no fonts or files needed).
+
+Per run: time-series excerpt, amplitude spectral density with detected peaks and the
+predicted beat, Allan deviation with confidence intervals and the fitted model.
+Per campaign: effective update rate vs configured ODR, peak spacing vs achieved USART baud
+with the predicted-beat curve (:func:`benchctl.bench.timing.predict` over a fine baud grid), and
+noise terms vs each swept parameter.
+"""
+
+from __future__ import annotations
+
+import html
+import io
+import json
+import re
+from collections import defaultdict
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
+
+from benchctl.bench import timing
+from benchctl.bench.config import BenchConfig, Profile
+from benchctl.report.model import RunReport
+from benchctl.report.render.plots.reduce import reduce_mean_power
+
+_RC = {
+    "svg.fonttype": "path",  # glyphs as paths: the page needs no font
+    "font.size": 8,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+}
+MAX_PLOT_POINTS = 1500
+BEAT_GRID_POINTS = 600
+
+
+@contextmanager
+def _figure(name: str, width: float = 6.4, height: float = 3.0) -> Iterator[Figure]:
+    """A figure labelled ``name`` (its SVG ids are prefixed with it, see :func:`to_svg`)."""
+    with plt.rc_context({**_RC, "svg.hashsalt": name}):
+        fig = plt.figure(figsize=(width, height))
+        fig.set_label(name)
+        try:
+            yield fig
+        finally:
+            plt.close(fig)
+
+
+_ID_RE = re.compile(r'(\bid="|url\(#|href="#)([^")]+)')
+
+
+def to_svg(fig: Figure, prefix: str) -> str:
+    """The figure as an ``<svg>`` element (XML prolog and DOCTYPE stripped).
+
+    Every element id (and each reference to one) gets ``prefix``, so several inline SVGs in
+    one page never share an id.
+    """
+    buf = io.StringIO()
+    fig.subplots_adjust(left=0.11, right=0.98, bottom=0.15, top=0.9)  # fixed: no extra draw
+    fig.savefig(buf, format="svg", metadata={"Date": None})
+    text = buf.getvalue()
+    text = text[text.index("<svg"):]
+    tag = re.sub(r"[^A-Za-z0-9_-]", "_", prefix)
+    text = _ID_RE.sub(lambda m: f"{m.group(1)}{tag}-{m.group(2)}", text)
+    # glyphs are paths: keep the axis labels readable for tests and screen readers
+    axes = [{"x": a.get_xlabel(), "y": a.get_ylabel(), "title": a.get_title()}
+            for a in fig.get_axes()]
+    attr = html.escape(json.dumps(axes, ensure_ascii=False), quote=True)
+    label = html.escape("; ".join(f"{a['title']}: {a['y']} vs {a['x']}" for a in axes), quote=True)
+    return text.replace("<svg", f'<svg data-axes="{attr}" role="img" aria-label="{label}"', 1)
+
+
+def reduce_for_plot(x: np.ndarray, y: np.ndarray, n: int = MAX_PLOT_POINTS,
+                    log: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """At most ~``n`` log (or linear) bins of an ASD, by mean power (level preserved)."""
+    return reduce_mean_power(x, y, n, log)
+
+
+def excerpt_svg(run: RunReport) -> str | None:
+    """Time series excerpt (g vs s)."""
+    if run.excerpt is None:
+        return None
+    with _figure(f"excerpt-{run.run_id}", height=2.4) as fig:
+        ax = fig.add_subplot()
+        ax.plot(run.excerpt.x, run.excerpt.y, lw=0.6, drawstyle="steps-post")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(f"{run.settings.get('axis', '')} acceleration [g]")
+        ax.set_title(f"run {run.run_id}: time-series excerpt")
+        return to_svg(fig, fig.get_label())
+
+
+def _curve(run: RunReport, name: str, *cols: str) -> list[np.ndarray] | None:
+    """Columns of a full-resolution curve of the run (None when it was not kept)."""
+    c = run.curves.get(name)
+    if c is None or any(col not in c.columns for col in cols):
+        return None
+    return [np.asarray(c.columns[col], dtype=float) for col in cols]
+
+
+def psd_svg(run: RunReport) -> str | None:
+    """ASD on log axes (mean-power log bins) with the detected lines and the noise density."""
+    full = _curve(run, "psd", "f_hz", "asd_ug_rthz")
+    if full is None and run.psd is None:
+        return None
+    f, a = full if full is not None else (run.psd.x, run.psd.y)
+    keep = f > 0
+    fx, ay = reduce_for_plot(f[keep], a[keep])
+    with _figure(f"psd-{run.run_id}") as fig:
+        ax = fig.add_subplot()
+        ax.loglog(fx, ay, lw=0.7, label="ASD (log bins, mean power)")
+        if run.peaks_hz:
+            pk = np.asarray(run.peaks_hz)
+            amp = np.interp(pk, f, a)
+            ax.plot(pk, amp, "v", ms=4, color="C3", label=f"detected lines ({pk.size})")
+        nd = run.metrics.get("noise_density")
+        if nd:
+            ax.axhline(nd, color="0.4", ls=":", lw=0.8, label=f"noise density {nd:.4g} µg/√Hz")
+        ax.set_xlabel("frequency [Hz]")
+        ax.set_ylabel("ASD [µg/√Hz]")
+        ax.set_title(f"run {run.run_id}: amplitude spectral density")
+        ax.legend(loc="best", fontsize=7)
+        return to_svg(fig, fig.get_label())
+
+
+COMB_PANEL_MULTIPLES = 10.5
+
+
+def comb_svg(run: RunReport) -> str | None:
+    """The ASD on a *linear* frequency axis over the first ~10 multiples of the comb spacing
+    (measured, else the expected read-synchronous spacing, else the beat), where an evenly
+    spaced comb is visible as such."""
+    full = _curve(run, "psd", "f_hz", "asd_ug_rthz")
+    if full is None:
+        return None
+    f, a = full
+    measured = run.metrics.get("peak_spacing")
+    expected = run.metrics.get("expected_peak_spacing")
+    spacing = measured or expected or run.metrics.get("beat") or run.metrics.get("predicted_beat")
+    if not spacing or spacing <= 0:
+        return None
+    top = min(COMB_PANEL_MULTIPLES * spacing, float(f[-1]))
+    sel = (f > 0) & (f <= top)
+    if np.count_nonzero(sel) < 8:
+        return None
+    fx, ay = reduce_for_plot(f[sel], a[sel], MAX_PLOT_POINTS, log=False)
+    with _figure(f"comb-{run.run_id}") as fig:
+        ax = fig.add_subplot()
+        ax.plot(fx, ay, lw=0.6, label="ASD (linear bins, mean power)")
+        ax.set_yscale("log")
+        ks = np.arange(1, int(top / spacing) + 1) * spacing
+        what = ("comb spacing" if measured else
+                "expected read-synchronous spacing (no comb found)" if expected else
+                "beat (no comb found)")
+        ax.plot(ks, np.full(ks.size, float(np.max(ay))) * 1.3, "|", ms=8, color="C2",
+                label=f"k × {what} {spacing:.4g} Hz")
+        if run.peaks_hz:
+            pk = np.asarray([p for p in run.peaks_hz if p <= top])
+            if pk.size:
+                ax.plot(pk, np.interp(pk, f, a), "v", ms=3, color="C3", label="detected lines")
+        ax.set_xlim(0, top)
+        ax.set_xlabel("frequency [Hz] (linear)")
+        ax.set_ylabel("ASD [µg/√Hz]")
+        ax.set_title(f"run {run.run_id}: ASD over the first comb multiples")
+        ax.legend(loc="best", fontsize=6)
+        return to_svg(fig, fig.get_label())
+
+
+def torn_svg(run: RunReport) -> str | None:
+    """Spectrum of the torn-event train (0/1 per frame), when it was computed."""
+    full = _curve(run, "torn_psd", "f_hz", "psd_per_hz")
+    if full is None:
+        return None
+    f, p = full
+    keep = f > 0
+    fx, py = reduce_for_plot(f[keep], np.sqrt(p[keep]), MAX_PLOT_POINTS, log=False)
+    with _figure(f"torn-{run.run_id}") as fig:
+        ax = fig.add_subplot()
+        ax.plot(fx, py ** 2, lw=0.6, label="torn-event spectrum (linear bins, mean power)")
+        ax.set_yscale("log")
+        beat = run.metrics.get("beat")
+        if beat:
+            ax.axvline(beat, color="C2", ls="--", lw=0.7, label=f"measured beat {beat:.4g} Hz")
+        ax.set_xlabel("frequency [Hz] (linear)")
+        ax.set_ylabel("PSD of torn events [1/Hz]")
+        ax.set_title(f"run {run.run_id}: torn-event spectrum "
+                     f"({run.metrics.get('torn_reads', 0)} torn reads)")
+        ax.legend(loc="best", fontsize=7)
+        return to_svg(fig, fig.get_label())
+
+
+def adev_svg(run: RunReport) -> str | None:
+    """Allan deviation with CIs; each fit drawn only over its fit range, excluded τ shaded."""
+    if run.adev is None or run.adev.x.size == 0:
+        return None
+    s = run.adev
+    with _figure(f"adev-{run.run_id}") as fig:
+        ax = fig.add_subplot()
+        if s.lo is not None and s.hi is not None:
+            ax.fill_between(s.x, s.lo, s.hi, alpha=0.25, color="C0", label="confidence interval")
+        ax.loglog(s.x, s.y, "o-", ms=2.5, lw=0.8, label="Allan deviation")
+        fits = [("fit_ieee952", "IEEE 952 fit"), ("fit_bench", "bench model a1…a5")]
+        ranges = []
+        for i, (name, label) in enumerate(fits):
+            cols = _curve(run, name, "tau_s", "adev_g")
+            if cols is None or cols[0].size == 0:
+                continue
+            tau, dev = cols
+            attrs = run.curves[name].attrs
+            text = label
+            if name == "fit_ieee952" and run.fit_terms:
+                text += ": " + ", ".join(f"{t.name}={t.value:.3g} {t.unit}" for t in run.fit_terms
+                                         if t.value is not None)
+                chi = attrs.get("chi2_per_dof")
+                if chi is not None:
+                    text += f"; χ²/dof {chi:.3g}"
+            if name == "fit_bench" and "rms_residual_g" in attrs:
+                text += f": rms residual {attrs['rms_residual_g'] * 1e6:.3g} µg"
+            ok = np.isfinite(dev) & (dev > 0)
+            ax.loglog(tau[ok], dev[ok] * 1e6, "--", color=f"C{3 + i}", lw=0.9, label=text)
+            ranges.append((float(attrs.get("tau_min_s", tau.min())),
+                           float(attrs.get("tau_max_s", tau.max()))))
+        if ranges:
+            lo, hi = min(r[0] for r in ranges), max(r[1] for r in ranges)
+            first = True
+            for a, b in ((s.x.min() * 0.9, lo), (hi, s.x.max() * 1.1)):
+                if b > a * 1.0001:
+                    ax.axvspan(a, b, color="0.85", alpha=0.6, lw=0,
+                               label="τ excluded from the fits" if first else None)
+                    first = False
+        ax.set_xlabel("τ [s]")
+        ax.set_ylabel("σ(τ) [µg]")
+        ax.set_title(f"run {run.run_id}: Allan deviation")
+        ax.legend(loc="best", fontsize=6)
+        return to_svg(fig, fig.get_label())
+
+
+def run_svgs(run: RunReport) -> dict[str, str]:
+    """The per-run plots (kind -> SVG text); kinds without data are left out."""
+    out = {"excerpt": excerpt_svg(run), "psd": psd_svg(run), "comb": comb_svg(run),
+           "torn": torn_svg(run), "adev": adev_svg(run)}
+    return {k: v for k, v in out.items() if v}
+
+
+def _profile(run: RunReport) -> Profile:
+    return BenchConfig.model_validate(run.bench).profile if run.bench else Profile()
+
+
+def rate_vs_odr_svg(runs: list[RunReport]) -> str | None:
+    """Measured update rate vs configured ODR, with nominal and predicted lines."""
+    pts = [(r.settings["odr_hz"], r.metrics["update_rate"]) for r in runs
+           if r.metrics.get("update_rate") is not None and "odr_hz" in r.settings]
+    if not pts:
+        return None
+    odr, rate = np.array(pts, dtype=float).T
+    grid = np.unique(odr)
+    predicted = [timing.update_rate_hz(o, _profile(runs[0]).sensor.odr_clock_factor) for o in grid]
+    with _figure("rate-vs-odr") as fig:
+        ax = fig.add_subplot()
+        ax.plot(grid, grid, ":", color="0.5", label="nominal ODR")
+        ax.plot(grid, predicted, "--", color="C2", label="predicted (profile clock factor)")
+        ax.plot(odr, rate, "o", color="C0", label="measured update rate")
+        if grid.size > 1 and grid.max() / grid.min() > 8:
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+        ax.set_xlabel("configured ODR [Hz]")
+        ax.set_ylabel("effective update rate [Hz]")
+        ax.set_title("effective update rate vs configured ODR")
+        ax.legend(loc="best", fontsize=7)
+        return to_svg(fig, fig.get_label())
+
+
+def _beat_curve(profile: Profile, odr: float, spi: float, read_mode: Any, pacing: Any,
+                frame_format: Any, lo: float, hi: float
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(achieved baud, predicted beat Hz, predicted read-synchronous comb spacing Hz) over a
+    fine requested-baud grid; the comb spacing differs from the beat where reads oversample
+    (:mod:`benchctl.analysis.comb.expect`)."""
+    xs, ys, zs = [], [], []
+    for b in np.linspace(lo, hi, BEAT_GRID_POINTS):
+        try:
+            p = timing.predict(profile, odr, float(b), spi, read_mode, pacing, frame_format)
+        except ValueError:
+            continue
+        xs.append(p.achieved_baud)
+        ys.append(p.beat_hz)
+        zs.append(p.comb_spacing_hz)
+    order = np.argsort(xs)
+    return np.asarray(xs)[order], np.asarray(ys)[order], np.asarray(zs)[order]
+
+
+def peaks_vs_baud_svg(runs: list[RunReport]) -> str | None:
+    """Detected peak spacing vs achieved baud, with the predicted beat curve per ODR group."""
+    groups: dict[tuple[Any, ...], list[RunReport]] = defaultdict(list)
+    for r in runs:
+        s = r.settings
+        if "usart_baud" in s and "odr_hz" in s:
+            key = (s["odr_hz"], s.get("spi_hz", 2.25e6), s.get("read_mode", "pair"),
+                   s.get("pacing", "tc"), s.get("frame_format", "paper"))
+            groups[key].append(r)
+    bauds_all = {r.settings["usart_baud"] for r in runs if "usart_baud" in r.settings}
+    if not groups or len(bauds_all) < 2:
+        return None
+    with _figure("peaks-vs-baud", height=3.4) as fig:
+        ax = fig.add_subplot()
+        for i, (key, members) in enumerate(sorted(groups.items())):
+            odr, spi, mode, pacing, fmt = key
+            prof = _profile(members[0])
+            bauds = np.array([m.settings["usart_baud"] for m in members], dtype=float)
+            lo, hi = bauds.min(), bauds.max()
+            pad = 0.02 * (hi - lo) + 1.0
+            cx, cy, cz = _beat_curve(prof, odr, spi, mode, pacing, fmt, lo - pad, hi + pad)
+            color = f"C{i % 10}"
+            ax.plot(cx, cy, "-", lw=0.8, color=color, label=f"predicted beat, ODR {odr:g} Hz")
+            if cz.size and np.any(np.abs(cz - cy) > 0.01 * np.maximum(cy, 1e-12)):
+                ax.plot(cx, cz, ":", lw=0.9, color=color,
+                        label=f"predicted read-synchronous comb spacing, ODR {odr:g} Hz")
+            mx, my = [], []
+            for m in members:  # the PSD comb spacing, else the measured beat (torn events)
+                v = m.metrics.get("peak_spacing") or m.metrics.get("beat")
+                if v is not None:
+                    mx.append(timing.achieved_baud(m.settings["usart_baud"],
+                                                   prof.mcu.usart_clock_hz))
+                    my.append(v)
+            if mx:
+                ax.plot(mx, my, "o", ms=4, color=color,
+                        label=f"measured comb spacing / beat, ODR {odr:g} Hz")
+        ax.set_xlabel("achieved USART baud [bit/s]")
+        ax.set_ylabel("comb spacing (peak interval) [Hz]")
+        ax.set_title("comb spacing vs achieved baud (sample PSD comb, else torn-event comb)")
+        ax.legend(loc="best", fontsize=6)
+        return to_svg(fig, fig.get_label())
+
+
+def swept_parameters(runs: list[RunReport]) -> list[str]:
+    """Run settings that take more than one value across the runs (excluding repeat)."""
+    keys: dict[str, set[Any]] = defaultdict(set)
+    for r in runs:
+        for k, v in r.settings.items():
+            if k not in ("repeat", "capture") and isinstance(v, int | float | str):
+                keys[k].add(v)
+    return [k for k in ("odr_hz", "usart_baud", "spi_hz", "axis", "read_mode", "pacing",
+                        "range_g", "full_res") if len(keys.get(k, ())) > 1]

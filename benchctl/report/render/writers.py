@@ -1,0 +1,189 @@
+"""report.json and summary.csv writers, and the atomic writing of the report files.
+
+Every file is written to a temporary name unique per writer (pid + random token), fsync'd and
+renamed with os.replace; :func:`write_files` does that for the html/json/csv set together so a
+new report.html never sits beside an old report.json (see its docstring).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import math
+import os
+import secrets
+import signal
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchctl.report.compute import expect
+from benchctl.report.compute.filters_campaign import campaign_filter_table
+from benchctl.report.metrics import METRICS
+from benchctl.report.model import CampaignReport, RunReport
+from benchctl.report.tables import summary_table
+
+REPORT_JSON_SCHEMA = 1
+
+
+def json_clean(value: Any) -> Any:
+    """JSON-safe value: numpy scalars to Python, NaN/inf to None."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {str(k): json_clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_clean(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return [json_clean(v) for v in value.tolist()]
+    return value
+
+
+def _adev_table(run: RunReport) -> dict[str, Any] | None:
+    """The run's Allan deviation table (τ s; ADEV and CI in g; EDF; α) for report.json."""
+    c = run.curves.get("adev")
+    if c is None:
+        return None
+    cols = ("tau_s", "adev_g", "ci_low_g", "ci_high_g", "edf", "alpha")
+    return {"units": {k: c.units[k] for k in cols if k in c.units},
+            "confidence": c.attrs.get("confidence"),
+            **{k: c.columns[k] for k in cols if k in c.columns}}
+
+
+def run_to_json(run: RunReport) -> dict[str, Any]:
+    """One run as report.json holds it: identity, settings, every metric with its unit."""
+    return json_clean({
+        "run_id": run.run_id,
+        "index": run.index,
+        "file": run.path,
+        "status": run.status,
+        "error": run.error,
+        "settings": run.settings,
+        "raw_check": run.raw_check,
+        "raw_matches_stored": run.raw_matches,
+        "metrics": {
+            name: {"value": run.metrics[name], "unit": METRICS[name].unit}
+            for name in METRICS
+            if name in run.metrics
+        },
+        "peaks_hz": list(run.peaks_hz),
+        "notes": list(run.notes),
+        "fit_terms": [{"name": t.name, "value": t.value, "unit": t.unit} for t in run.fit_terms],
+        "filters": run.filters,
+        "adev": _adev_table(run),
+        "analysis_settings": run.analysis_settings,
+    })
+
+
+def report_to_json(report: CampaignReport) -> dict[str, Any]:
+    """The whole report.json document."""
+    return json_clean({
+        "schema": REPORT_JSON_SCHEMA,
+        "generated_utc": report.generated_utc,
+        "results_dir": report.results_dir,
+        "campaign": report.campaign_name,
+        "campaign_file": report.campaign_path,
+        "versions": report.versions,
+        "analysis_settings": report.analysis_settings,
+        "selection": report.selection,  # --only/-k and how many runs it kept; null: all runs
+        "metric_units": {m.name: m.unit for m in METRICS.values()},
+        "runs": [run_to_json(r) for r in report.runs],
+        "expectations": [expect.to_json(e) for e in report.expectations],
+        "filters_campaign": campaign_filter_table(report.good_runs),
+    })
+
+
+def temp_path(path: Path) -> Path:
+    """A temporary name next to *path*, unique per writer (pid + random token)."""
+    return path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(6)}.tmp")
+
+
+def _write_temp(path: Path, text: str) -> Path:
+    """*text* into a fresh temporary file next to *path*, fsync'd; returns the temp path."""
+    tmp = temp_path(path)
+    try:
+        with open(tmp, "x", encoding="utf-8", newline="") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    return tmp
+
+
+def _fsync_dir(folder: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def write_files(files: Sequence[tuple[Path, str]]) -> list[Path]:
+    """Write several files as one set: every text goes to its own temporary file (unique per
+    writer, fsync'd) first; only then are all renamed into place, one right after the other,
+    with SIGINT/SIGTERM held back. A failure or signal before the renames leaves every old file
+    as it was and removes the temporary files; concurrent writers never share a temp name."""
+    temps: list[Path] = []
+    try:
+        for path, text in files:
+            temps.append(_write_temp(path, text))
+        blocked = {signal.SIGINT, signal.SIGTERM}
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, blocked)
+        try:
+            for tmp, (path, _) in zip(temps, files, strict=True):
+                os.replace(tmp, path)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+    except BaseException:
+        for tmp in temps:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+        raise
+    for folder in {path.parent for path, _ in files}:
+        _fsync_dir(folder)
+    return [path for path, _ in files]
+
+
+def atomic_write_text(path: Path, text: str) -> Path:
+    """Write one text file atomically (unique temp file, fsync, os.replace, dir fsync)."""
+    return write_files([(path, text)])[0]
+
+
+def report_json_text(report: CampaignReport) -> str:
+    """report.json as text (UTF-8, indented)."""
+    return json.dumps(report_to_json(report), indent=2, ensure_ascii=False)
+
+
+def write_json(report: CampaignReport, path: Path) -> Path:
+    """Write report.json (UTF-8, indented)."""
+    return atomic_write_text(path, report_json_text(report))
+
+
+def summary_csv_text(report: CampaignReport) -> str:
+    """summary.csv: one row per run, units in the column names, full float precision."""
+    table = summary_table(report)
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow([c.title for c in table.columns])
+    for row in table.rows:
+        cells = []
+        for c in table.columns:
+            v = json_clean(row.get(c.key))
+            cells.append("" if v is None else (repr(v) if isinstance(v, float) else v))
+        writer.writerow(cells)
+    return buf.getvalue()
+
+
+def write_csv(report: CampaignReport, path: Path) -> Path:
+    """Write summary.csv."""
+    return atomic_write_text(path, summary_csv_text(report))
