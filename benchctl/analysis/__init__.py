@@ -1,9 +1,13 @@
 """benchctl.analysis — pure analysis functions (arrays in, typed results out, no I/O).
 
 Entry points: :func:`analyze_run` (bench runs), :func:`analyze_samples` (any recording) with
-:class:`AnalysisSettings`. Building blocks: :mod:`.repeats`, :mod:`.update_rate`, :mod:`.torn`,
-:mod:`.beat` (torn-event beat), :mod:`.psd`, :mod:`.peaks`, :mod:`.allan`, :mod:`.fit`.
-Conventions: docs/analysis.md.
+:class:`AnalysisSettings`; :mod:`.pipeline` is the one place that composes the rooms, one
+sub-package a quantity: :mod:`.rate` (repeat counts, update rate, timestamps), :mod:`.beat`
+(torn reads, the torn-event beat, the run's beat), :mod:`.spectrum` (Welch PSD, noise
+density), :mod:`.comb` (lines, the comb detector, where a comb must sit), :mod:`.allan`
+(OADEV, EDF, CIs), :mod:`.fit` (IEEE 952 and bench polynomial fits), :mod:`.filters`
+(noise-reduction filters; :mod:`.filtered` analyses a record after each) and
+:mod:`.calibration` (bench calibration fits). Conventions: docs/analysis.md.
 
 The names below are imported on first use (PEP 562), so importing one submodule (e.g. the
 settings for ``benchctl validate``) does not load scipy.signal/scipy.stats and numba.
@@ -11,10 +15,11 @@ settings for ``benchctl validate``) does not load scipy.signal/scipy.stats and n
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
-_LAZY: dict[str, str] = {
+from benchctl.analysis._lazy import lazy_exports
+
+__getattr__, __dir__ = lazy_exports(__name__, {
     "AllanResult": "benchctl.analysis.allan.deviation",
     "AnalysisSettings": "benchctl.analysis.settings",
     "BeatEstimate": "benchctl.analysis.beat.estimate",
@@ -57,21 +62,7 @@ _LAZY: dict[str, str] = {
     "torn_indices": "benchctl.analysis.beat.torn",
     "torn_mask": "benchctl.analysis.beat.torn",
     "welch_psd": "benchctl.analysis.spectrum.welch",
-}
-
-
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
-
+})
 
 if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
     from benchctl.analysis.allan.core import tau_grid

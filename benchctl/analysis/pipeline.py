@@ -305,8 +305,12 @@ def analyze_run(
         )
         t_lines = find_lines(t_psd, s.peak_prominence_db, s.peak_median_window_bins,
                              max_lines=s.max_lines)
-    beat = select_beat(est, tb, rec.comb, f_frame, beat_predicted_hz, update_rate_predicted_hz,
-                       s, torn.count)
+    measured_update = ((est.update_rate_hz, est.update_rate_stderr_hz)
+                       if est.observable and est.update_rate_hz is not None else None)
+    comb_spacing = ((rec.comb.spacing_hz, rec.comb.spacing_stderr_hz)
+                    if rec.comb.found and rec.comb.spacing_hz is not None else None)
+    beat = select_beat(measured_update, tb, comb_spacing, f_frame, beat_predicted_hz,
+                       update_rate_predicted_hz, s, torn.count)
     comb_hz, chk = run_comb_check(rec.comb, est, tb, f_frame, update_rate_predicted_hz, s)
     if chk is not None and chk.note:
         beat["notes"] = (*beat["notes"], chk.note)

@@ -3,12 +3,15 @@
 Beat = |f_update − k·f_frame|, k = round(f_update/f_frame) (Hz). Sources, first that applies:
 
 1. ``"update-rate estimate"``: reads oversample (≥ 2 frames per update) and the change-instant
-   estimator measured f_update — beat and k from it. When the torn-event estimator also
-   resolved an update rate, the two are cross-checked (a note when they differ by more than
-   5 combined standard errors and 1e-6 relative).
+   estimator measured f_update (``update_rate``; None when it could not) — beat and k from it.
+   When the torn-event estimator also resolved an update rate, the two are cross-checked (a
+   note when they differ by more than 5 combined standard errors and 1e-6 relative).
 2. ``"torn-events"``: :func:`benchctl.analysis.beat.estimate_torn_beat` found an unambiguous
    line. An ambiguous one gives no beat (None) and a note with the candidates.
-3. ``"signal"``: the comb spacing of the sample PSD (``recording.comb``).
+3. ``"signal"``: the comb spacing of the sample PSD (``comb_spacing``, None without a comb).
+
+The inputs are plain (value Hz, standard error Hz or None) pairs, so this room needs neither the
+rate estimators nor the comb detector.
 
 Agreement: ``beat_agrees`` is False when |measured − predicted| exceeds the larger of
 ``beat_tolerance`` × predicted beat, ``beat_tolerance_update`` × predicted update rate and
@@ -22,16 +25,17 @@ import math
 from typing import Any
 
 from benchctl.analysis.beat.estimate import BeatEstimate
-from benchctl.analysis.comb.lines import Comb
-from benchctl.analysis.rate.update_rate import UpdateRateEstimate
 from benchctl.analysis.settings import AnalysisSettings
 from benchctl.bench.timing import alias_order, beat_regime
 
+#: (value Hz, standard error Hz or None)
+Measured = tuple[float, float | None]
+
 
 def select_beat(
-    est: UpdateRateEstimate,
+    update_rate: Measured | None,
     tb: BeatEstimate,
-    comb: Comb,
+    comb_spacing: Measured | None,
     frame_rate_hz: float,
     beat_predicted_hz: float | None,
     update_rate_predicted_hz: float | None,
@@ -49,21 +53,21 @@ def select_beat(
     remark = tb.ambiguous or bool(tb.flags) if tb.found else torn_count >= s.torn_comb_min_events
     if remark:
         notes.append(tb.reason)
-    if est.observable and est.update_rate_hz is not None:
-        f_u = est.update_rate_hz
+    if update_rate is not None:
+        f_u, f_u_err = update_rate
         k = alias_order(f_r, f_u)
         regime = beat_regime(f_r, f_u)
-        beat, err, src = abs(f_u - k * f_r), est.update_rate_stderr_hz, "update-rate estimate"
+        beat, err, src = abs(f_u - k * f_r), f_u_err, "update-rate estimate"
         if f_u_tb is not None:
-            se = math.hypot(est.update_rate_stderr_hz or 0.0, f_u_tb_err or 0.0)
+            se = math.hypot(f_u_err or 0.0, f_u_tb_err or 0.0)
             if abs(f_u_tb - f_u) > max(5.0 * se, 1e-6 * f_u):
                 notes.append(f"torn-event update rate {f_u_tb:.7g} Hz disagrees with the "
                              f"change-instant estimate {f_u:.7g} Hz")
     elif tb.found and not tb.ambiguous:
         beat, err, src = tb.beat_hz, tb.beat_stderr_hz, "torn-events"
         k, regime = tb.alias_order, tb.regime
-    elif comb.found:
-        beat, err, src = comb.spacing_hz, comb.spacing_stderr_hz, "signal"
+    elif comb_spacing is not None:
+        (beat, err), src = comb_spacing, "signal"
     k_pred = alias_order(f_r, update_rate_predicted_hz) if update_rate_predicted_hz else None
     agrees: bool | None = None
     if beat is not None and beat_predicted_hz is not None:

@@ -1,5 +1,6 @@
 """Calibration summary (pure): fitted timing + clock factor -> measured quantities against the
-old profile, the profile fields to write, and held-out checks (:mod:`.calibration`).
+old profile, the profile fields to write, and held-out checks
+(:mod:`benchctl.analysis.calibration.timing`).
 
 A quantity is *written* into the new profile only when it was resolved (``flag`` is None);
 a ``warning`` marks a value that is written but where the profile model does not describe

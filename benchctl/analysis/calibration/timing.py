@@ -15,7 +15,8 @@ the idle bits are not separable (``byte_bits`` stays 10 for 8N1 and the idle bit
   frame, b = fixed time per frame not hidden (0 for the model with overlap).
 * :func:`fit_timing`: weighted least squares of the whole model over all points for both
   overlap hypotheses (regimes hidden/exposed iterated), the better χ² wins when decisive.
-* :func:`fit_clock_factor`: change-instant update-rate estimator (:mod:`.update_rate`) at a
+* :func:`fit_clock_factor`: change-instant update-rate estimator
+  (:mod:`benchctl.analysis.rate.update_rate`) at a
   slow ODR, frame rate from the END counters: odr_clock_factor = f_update / nominal ODR.
 """
 
