@@ -12,6 +12,7 @@ from benchctl.campaign.models import Expectation
 from benchctl.errors import ConfigError
 from benchctl.report.compute import expect, limits
 from benchctl.report.model import CampaignReport
+from benchctl.report.render import writers
 from tests.cli_helpers import run_cli
 
 REPO = Path(__file__).resolve().parents[1]
@@ -120,7 +121,7 @@ def test_larger_tolerance_applies_missing_value_fails_bad_runs_skipped() -> None
     assert res[1].measured is None and res[1].difference is None
     assert expect.failure_line(res[1]) == (
         "run 0 run0: update_rate = not computed, expected 3000 ± 1500 Hz")
-    row = expect.to_json(res[1])
+    row = writers.expectation_json(res[1])
     assert set(row) >= {"index", "run_id", "metric", "unit", "expected", "measured",
                         "difference", "difference_pct", "tolerance", "ok"}
     assert row["unit"] == "Hz" and row["ok"] is False

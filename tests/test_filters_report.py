@@ -22,8 +22,8 @@ from benchctl.report.compute.curves import recording_curves
 from benchctl.report.compute.filters_campaign import campaign_filter_table
 from benchctl.report.compute.outcome import filter_rows
 from benchctl.report.model import RunReport
+from benchctl.report.reduce import reduce_mean_power
 from benchctl.report.render.plots import filters as plots_filters
-from benchctl.report.render.plots.reduce import reduce_mean_power
 from benchctl.report.render.plots.run import MAX_PLOT_POINTS
 from benchctl.report.tools import export
 

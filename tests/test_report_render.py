@@ -15,10 +15,10 @@ from benchctl.bench import timing
 from benchctl.bench.config import Profile
 from benchctl.report.metrics import METRICS
 from benchctl.report.model import CampaignReport, FitTerm, RunReport, Series
+from benchctl.report.reduce import reduce_mean_power
 from benchctl.report.render import terminal, writers
 from benchctl.report.render.html import page as html
 from benchctl.report.render.plots import run as plots
-from benchctl.report.render.plots.reduce import reduce_mean_power
 from benchctl.report.tables import fmt, summary_table
 
 

@@ -19,7 +19,7 @@ import pytest
 from test_report_fixtures import make_results_dir
 from test_runner_cli import cli_env
 
-from benchctl.report import service
+from benchctl.report import files, service
 from benchctl.report.render import writers
 from benchctl.report.render.html import page as html
 
@@ -113,7 +113,7 @@ def test_the_three_files_are_replaced_together_or_not_at_all(
 def test_write_html_fsyncs(small_report: service.CampaignReport, tmp_path: Path,
                            monkeypatch: pytest.MonkeyPatch) -> None:
     synced: list[int] = []
-    real = writers.os.fsync
-    monkeypatch.setattr(writers.os, "fsync", lambda fd: (synced.append(fd), real(fd))[1])
+    real = files.os.fsync
+    monkeypatch.setattr(files.os, "fsync", lambda fd: (synced.append(fd), real(fd))[1])
     html.write_html(small_report, tmp_path / "report.html")
     assert synced and (tmp_path / "report.html").read_text("utf-8").startswith("<!DOCTYPE html>")

@@ -74,7 +74,7 @@ def register(app: typer.Typer) -> None:
             print(f"benchctl: warning: --tolerance {m}: no pair has this metric in both runs",
                   file=sys.stderr)
         if out is not None:
-            from benchctl.report.render.writers import atomic_write_text
+            from benchctl.report.files import atomic_write_text
 
             try:
                 out.parent.mkdir(parents=True, exist_ok=True)

@@ -72,7 +72,7 @@ def register(app: typer.Typer) -> None:
             written = write_outputs(report, out)
         print_report(report, sys.stdout)
         if report.selection:
-            from benchctl.report.compute.options import selection_text
+            from benchctl.report.tables import selection_text
 
             print("selection: " + selection_text(report.selection, report.selection["runs"],
                                                  report.selection["of"]))

@@ -103,6 +103,31 @@ class ExpectationResult:
     position: int = 0
 
 
+@dataclass(frozen=True)
+class ModeEvidence:
+    """What the analysed runs of one read mode show."""
+
+    read_mode: str
+    runs: int
+    with_sample_comb: int  # combs at (or following from) the read-synchronous spacing
+    median_torn_per_frame: float | None
+    with_other_comb: int = 0  # combs not related to the read rate (not counted as evidence)
+
+
+@dataclass(frozen=True)
+class MechanismVerdict:
+    """``verdict`` (one of :data:`benchctl.report.compute.mechanism.VERDICTS`), the evidence
+    per read mode and why, in words."""
+
+    verdict: str
+    modes: list[ModeEvidence] = field(default_factory=list)
+    reasons: list[str] = field(default_factory=list)
+
+    def line(self) -> str:
+        """One line for terminals and logs."""
+        return f"comb mechanism: {self.verdict} ({'; '.join(self.reasons)})"
+
+
 @dataclass
 class CampaignReport:
     """All runs of one results directory plus what the report needs to label them."""
@@ -118,6 +143,10 @@ class CampaignReport:
     selection: dict[str, Any] | None = None
     #: the campaign's ``expect:`` judged per matching run (:mod:`benchctl.report.compute.expect`)
     expectations: list[ExpectationResult] = field(default_factory=list)
+    #: which mechanism makes the comb (:mod:`benchctl.report.compute.mechanism`; None: not judged)
+    mechanism: MechanismVerdict | None = None
+    #: the filter before/after table across runs (:mod:`benchctl.report.compute.filters_campaign`)
+    filters_campaign: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def good_runs(self) -> list[RunReport]:

@@ -20,9 +20,13 @@ from benchctl.report.compute.campaign_info import (
     load_campaign_info,
 )
 from benchctl.report.compute.curves import write_curves
+from benchctl.report.compute.filters_campaign import campaign_filter_table
+from benchctl.report.compute.mechanism import mechanism_verdict
 from benchctl.report.compute.options import Selection, apply_overrides
+from benchctl.report.files import write_files
 from benchctl.report.model import CampaignReport
 from benchctl.report.render import writers
+from benchctl.report.render.figures import run_figures
 from benchctl.report.render.html import page as html
 from benchctl.report.tools.export import run_key
 
@@ -92,7 +96,8 @@ def build_report(results_dir: Path | None, *, jobs: int | None = None,
     info = load_campaign_info(copy, first.campaign_yaml, str(first.path))
     info.notes += campaign_copy_notes(copy, readable)
     settings = apply_overrides(info.settings, sets or {}, filters).model_dump(mode="json")
-    runs = batch.analyse_files(paths, jobs=jobs, settings_override=settings, progress=progress)
+    runs = batch.analyse_files(paths, jobs=jobs, settings_override=settings, progress=progress,
+                               render=run_figures)
     report = CampaignReport(
         results_dir=str(folder),
         campaign_name=first.spec.campaign,
@@ -103,6 +108,8 @@ def build_report(results_dir: Path | None, *, jobs: int | None = None,
         campaign_path=info.source,
     )
     report.expectations = expect_mod.evaluate(runs, info.expectations)
+    report.mechanism = mechanism_verdict(report.runs)
+    report.filters_campaign = campaign_filter_table(report.good_runs)
     if selection is not None and selection.active:
         report.selection = {**(selection.to_json() or {}), "runs": len(runs), "of": total}
     return report, info
@@ -139,7 +146,7 @@ def write_outputs(report: CampaignReport, out: Path | None = None) -> list[Path]
             (run_key(r), r.settings, r.curves) for r in report.runs if r.ok and r.curves],
             {"campaign": report.campaign_name, "generated_utc": report.generated_utc,
              "results_dir": report.results_dir})
-        return [curves_path, *writers.write_files([
+        return [curves_path, *write_files([
             (folder / REPORT_HTML, html.render(report)),
             (folder / REPORT_JSON, writers.report_json_text(report)),
             (folder / SUMMARY_CSV, writers.summary_csv_text(report)),

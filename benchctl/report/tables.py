@@ -159,3 +159,8 @@ def cell_text(col: Column, value: Any) -> str:
     """Format a cell knowing its column (integer metrics print without decimals)."""
     m = METRICS.get(col.key)
     return fmt(value, integer=bool(m and m.integer))
+
+
+def selection_text(selection: dict[str, Any], shown: int, total: int) -> str:
+    """``--only 3,5 -k usart_baud=104000: 2 of 9 runs`` (the page's meta line)."""
+    return f"{selection.get('text', '')}: {shown} of {total} runs"

@@ -19,7 +19,7 @@ from benchctl.bench.config import BenchConfig
 from benchctl.report.compute.curves import run_curves
 from benchctl.report.compute.outcome import Outcome, from_run_analysis, settings_from
 from benchctl.report.model import FitTerm, RunReport, Series
-from benchctl.report.render.plots.reduce import reduce_mean_power
+from benchctl.report.reduce import reduce_mean_power
 
 if TYPE_CHECKING:
     from benchctl.report.compute.decode import DecodedRun
@@ -119,6 +119,6 @@ def fill_report(report: RunReport, out: Outcome) -> None:
 
 def _reduce_psd(f: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """At most ~PSD_PLOT_BINS linear bins, each its mean power (level preserved, see
-    :mod:`benchctl.report.render.plots.reduce`)."""
+    :mod:`benchctl.report.reduce`)."""
     return reduce_mean_power(f, a, PSD_PLOT_BINS)
 

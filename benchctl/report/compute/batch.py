@@ -108,11 +108,16 @@ def campaign_analysis_section(campaign_yaml: str) -> dict[str, Any]:
     return dict(section) if isinstance(section, dict) else {}
 
 
+#: draws a run's figures: RunReport -> {kind: SVG text} (a renderer's, passed in by the caller)
+Render = Callable[[RunReport], dict[str, str]]
+
+
 def analyse_file(path: str, settings_override: dict[str, Any] | None = None,
-                 render: bool = True, decode_workers: int = 1) -> RunReport:
+                 render: Render | None = None, decode_workers: int = 1) -> RunReport:
     """Worker entry point: one run file -> RunReport (never raises for a bad run).
 
-    ``render``: also draw the run's plots (SVG) so the HTML page only assembles them.
+    ``render``: also draw the run's plots (SVG) with it, in the worker, so the HTML page only
+    assembles them (a module-level function: it is sent to the worker processes).
     ``decode_workers``: processes for the raw re-decode (only outside a worker pool).
     """
     from benchctl.report.compute.analyse import analyse_run
@@ -137,12 +142,8 @@ def analyse_file(path: str, settings_override: dict[str, Any] | None = None,
         decoded = decode_and_verify(p, run.n_samples, decode_workers)
         report = analyse_run(base, run, decoded, settings)
         del decoded
-        if render and report.ok:
-            from benchctl.report.render.plots.filters import filter_svgs
-            from benchctl.report.render.plots.run import run_svgs
-
-            # rendered here: in parallel, in the worker
-            report.svgs = {**run_svgs(report), **filter_svgs(report)}
+        if render is not None and report.ok:
+            report.svgs = render(report)  # rendered here: in parallel, in the worker
     except (OSError, ValueError, KeyError, RuntimeError, ArithmeticError) as exc:
         # a damaged dataset or data the analysis cannot handle: this run is listed as not
         # analysed (with the reason) and the others are still reported
@@ -167,8 +168,10 @@ def default_jobs() -> int:
 
 def analyse_files(paths: Sequence[Path], jobs: int | None = None,
                   settings_override: dict[str, Any] | None = None,
-                  progress: Callable[[int, int], None] | None = None) -> list[RunReport]:
-    """Analyse every run file, ``jobs`` at a time; results in the order of ``paths``.
+                  progress: Callable[[int, int], None] | None = None,
+                  render: Render | None = None) -> list[RunReport]:
+    """Analyse every run file, ``jobs`` at a time; results in the order of ``paths``;
+    ``render``: as for :func:`analyse_file`.
 
     ``progress(done, total)``, when given, is called with 0 first and after each finished run
     (in this process, in completion order)."""
@@ -183,17 +186,20 @@ def analyse_files(paths: Sequence[Path], jobs: int | None = None,
         out = []
         for a in args:
             pool.check_interrupted()  # a signal whose exception a finaliser swallowed
-            out.append(analyse_file(a, settings_override, decode_workers=min(jobs, 2)))
+            out.append(analyse_file(a, settings_override, render, decode_workers=min(jobs, 2)))
             if progress is not None:
                 progress(len(out), len(args))
         return out
     # Import the analysis stack here, once: forked workers inherit it instead of each paying
-    # the scipy/matplotlib import time.
+    # the scipy import time (the renderer's module is imported already: ``render`` is in it).
+    import benchctl.report.compute.analyse  # noqa: F401
 
     with pool.worker_pool(min(jobs, len(args))) as workers:
         if progress is None:
-            return pool.starmap(workers, analyse_file, [(a, settings_override) for a in args])
-        pending = [workers.apply_async(analyse_file, (a, settings_override)) for a in args]
+            return pool.starmap(workers, analyse_file,
+                                [(a, settings_override, render) for a in args])
+        pending = [workers.apply_async(analyse_file, (a, settings_override, render))
+                   for a in args]
         results: list[RunReport | None] = [None] * len(args)
         left = set(range(len(args)))
         while left:  # poll, so signal handlers run and progress follows completion order

@@ -34,7 +34,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from benchctl.report.render.writers import temp_path
+from benchctl.report.files import temp_path
 
 CURVES_FORMAT = "benchctl-curves"
 CURVES_VERSION = 1

@@ -120,14 +120,6 @@ def unmatched_line(pos: int, spec: ExpectSpec) -> str:
             f"{spec.describe_where()}")
 
 
-def to_json(res: ExpectationResult) -> dict[str, Any]:
-    """One report.json ``expectations`` entry."""
-    return {"index": res.index, "run_id": res.run_id, "metric": res.metric, "unit": res.unit,
-            "expected": res.expected, "measured": res.measured, "difference": res.difference,
-            "difference_pct": res.difference_pct, "tolerance": res.tolerance,
-            "tolerance_pct": res.tolerance_pct, "ok": res.ok, "expect_index": res.position}
-
-
 def check_lines(report: CampaignReport, expect: Sequence[ExpectSpec]) -> list[str]:
     """``EXPECT FAIL`` lines of ``--check``: each breached (run, expectation) of
     ``report.expectations``, and each expectation no analysed run matches."""

@@ -26,40 +26,15 @@ analysed runs report one; it *has torn reads* when its median torn-read rate is 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from benchctl.report.model import RunReport
+from benchctl.report.model import MechanismVerdict, ModeEvidence, RunReport
 
 #: torn reads per frame at or above which a read mode "has torn reads"
 TORN_RATE_MIN = 1e-4
 
 VERDICTS = ("interference", "torn reads", "no comb", "undetermined")
-
-
-@dataclass(frozen=True)
-class ModeEvidence:
-    """What the analysed runs of one read mode show."""
-
-    read_mode: str
-    runs: int
-    with_sample_comb: int  # combs at (or following from) the read-synchronous spacing
-    median_torn_per_frame: float | None
-    with_other_comb: int = 0  # combs not related to the read rate (not counted as evidence)
-
-
-@dataclass(frozen=True)
-class MechanismVerdict:
-    """``verdict`` (one of :data:`VERDICTS`), the evidence per read mode and why, in words."""
-
-    verdict: str
-    modes: list[ModeEvidence] = field(default_factory=list)
-    reasons: list[str] = field(default_factory=list)
-
-    def line(self) -> str:
-        """One line for terminals and logs."""
-        return f"comb mechanism: {self.verdict} ({'; '.join(self.reasons)})"
 
 
 def _read_sync_comb(r: RunReport) -> bool:

@@ -170,8 +170,3 @@ def _match(expr: str, run_id: str, settings: dict[str, Any]) -> bool:
     if sep:
         return False
     return expr in run_id or any(expr in f"{k}={v}" for k, v in settings.items())
-
-
-def selection_text(selection: dict[str, Any], shown: int, total: int) -> str:
-    """``--only 3,5 -k usart_baud=104000: 2 of 9 runs`` (the page's meta line)."""
-    return f"{selection.get('text', '')}: {shown} of {total} runs"

@@ -1,30 +1,19 @@
-"""report.json and summary.csv writers, and the atomic writing of the report files.
-
-Every file is written to a temporary name unique per writer (pid + random token), fsync'd and
-renamed with os.replace; :func:`write_files` does that for the html/json/csv set together so a
-new report.html never sits beside an old report.json (see its docstring).
-"""
+"""report.json and summary.csv writers (written atomically by :mod:`benchctl.report.files`)."""
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import io
 import json
 import math
-import os
-import secrets
-import signal
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from benchctl.report.compute import expect
-from benchctl.report.compute.filters_campaign import campaign_filter_table
+from benchctl.report.files import atomic_write_text
 from benchctl.report.metrics import METRICS
-from benchctl.report.model import CampaignReport, RunReport
+from benchctl.report.model import CampaignReport, ExpectationResult, RunReport
 from benchctl.report.tables import summary_table
 
 REPORT_JSON_SCHEMA = 1
@@ -81,6 +70,14 @@ def run_to_json(run: RunReport) -> dict[str, Any]:
     })
 
 
+def expectation_json(res: ExpectationResult) -> dict[str, Any]:
+    """One report.json ``expectations`` entry."""
+    return {"index": res.index, "run_id": res.run_id, "metric": res.metric, "unit": res.unit,
+            "expected": res.expected, "measured": res.measured, "difference": res.difference,
+            "difference_pct": res.difference_pct, "tolerance": res.tolerance,
+            "tolerance_pct": res.tolerance_pct, "ok": res.ok, "expect_index": res.position}
+
+
 def report_to_json(report: CampaignReport) -> dict[str, Any]:
     """The whole report.json document."""
     return json_clean({
@@ -94,69 +91,9 @@ def report_to_json(report: CampaignReport) -> dict[str, Any]:
         "selection": report.selection,  # --only/-k and how many runs it kept; null: all runs
         "metric_units": {m.name: m.unit for m in METRICS.values()},
         "runs": [run_to_json(r) for r in report.runs],
-        "expectations": [expect.to_json(e) for e in report.expectations],
-        "filters_campaign": campaign_filter_table(report.good_runs),
+        "expectations": [expectation_json(e) for e in report.expectations],
+        "filters_campaign": report.filters_campaign,
     })
-
-
-def temp_path(path: Path) -> Path:
-    """A temporary name next to *path*, unique per writer (pid + random token)."""
-    return path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(6)}.tmp")
-
-
-def _write_temp(path: Path, text: str) -> Path:
-    """*text* into a fresh temporary file next to *path*, fsync'd; returns the temp path."""
-    tmp = temp_path(path)
-    try:
-        with open(tmp, "x", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
-    return tmp
-
-
-def _fsync_dir(folder: Path) -> None:
-    with contextlib.suppress(OSError):
-        fd = os.open(folder, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
-def write_files(files: Sequence[tuple[Path, str]]) -> list[Path]:
-    """Write several files as one set: every text goes to its own temporary file (unique per
-    writer, fsync'd) first; only then are all renamed into place, one right after the other,
-    with SIGINT/SIGTERM held back. A failure or signal before the renames leaves every old file
-    as it was and removes the temporary files; concurrent writers never share a temp name."""
-    temps: list[Path] = []
-    try:
-        for path, text in files:
-            temps.append(_write_temp(path, text))
-        blocked = {signal.SIGINT, signal.SIGTERM}
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, blocked)
-        try:
-            for tmp, (path, _) in zip(temps, files, strict=True):
-                os.replace(tmp, path)
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, old)
-    except BaseException:
-        for tmp in temps:
-            with contextlib.suppress(OSError):
-                tmp.unlink()
-        raise
-    for folder in {path.parent for path, _ in files}:
-        _fsync_dir(folder)
-    return [path for path, _ in files]
-
-
-def atomic_write_text(path: Path, text: str) -> Path:
-    """Write one text file atomically (unique temp file, fsync, os.replace, dir fsync)."""
-    return write_files([(path, text)])[0]
 
 
 def report_json_text(report: CampaignReport) -> str:

@@ -9,18 +9,15 @@ import html
 import os
 from pathlib import Path
 
-from benchctl.report.compute.filters_campaign import campaign_filter_table
-from benchctl.report.compute.mechanism import mechanism_verdict
-from benchctl.report.compute.options import selection_text
 from benchctl.report.metrics import unit_of
 from benchctl.report.model import CampaignReport, RunReport
+from benchctl.report.render.figures import run_figures
 from benchctl.report.render.html.filters import (
     campaign_filters_html,
     filter_figures_html,
     filters_html,
 )
 from benchctl.report.render.plots import campaign as plots_campaign
-from benchctl.report.render.plots import filters as plots_filters
 from benchctl.report.render.plots import run as plots
 from benchctl.report.tables import (
     Table,
@@ -29,6 +26,7 @@ from benchctl.report.tables import (
     failures_table,
     key_summary_table,
     run_metrics_table,
+    selection_text,
     summary_table,
 )
 
@@ -93,7 +91,7 @@ def run_section(run: RunReport) -> str:
         parts.append(f'<p class="meta">detected peaks [Hz]: {_e(shown)}{_e(more)}</p>')
     if run.filters:
         parts.append(filters_html(run.filters))
-    svgs = run.svgs or {**plots.run_svgs(run), **plots_filters.filter_svgs(run)}
+    svgs = run.svgs or run_figures(run)
     parts.append(_figure(svgs.get("excerpt"), "time-series excerpt", "excerpt"))
     parts.append(_figure(svgs.get("psd"), "ASD (log axes) with detected lines", "psd"))
     parts.append(_figure(svgs.get("comb"), "ASD on a linear frequency axis over the first comb "
@@ -122,11 +120,12 @@ def campaign_section(report: CampaignReport) -> str:
     for p in params:
         figs.append(_figure(plots_campaign.noise_vs_param_svg(good, p, unit_of),
                             f"noise terms vs {p}", f"noise-{p}"))
-    verdict = mechanism_verdict(report.runs)
-    line = (f'<p class="verdict" data-verdict="{_e(verdict.verdict)}"><b>Comb mechanism: '
-            f"{_e(verdict.verdict)}</b> — {_e('; '.join(verdict.reasons))}</p>")
+    verdict = report.mechanism
+    line = "" if verdict is None else (
+        f'<p class="verdict" data-verdict="{_e(verdict.verdict)}"><b>Comb mechanism: '
+        f"{_e(verdict.verdict)}</b> — {_e('; '.join(verdict.reasons))}</p>")
     body = "\n".join(f for f in figs if f)
-    filters = campaign_filters_html(campaign_filter_table(good))
+    filters = campaign_filters_html(report.filters_campaign)
     return f"<h2>Campaign</h2>\n{line}\n{expectations_html(report)}{filters}{body}"
 
 
@@ -184,6 +183,6 @@ def render(report: CampaignReport) -> str:
 
 def write_html(report: CampaignReport, path: Path) -> Path:
     """Write report.html atomically (unique temp file, fsync, os.replace, dir fsync)."""
-    from benchctl.report.render.writers import atomic_write_text
+    from benchctl.report.files import atomic_write_text
 
     return atomic_write_text(path, render(report))

@@ -1,3 +1,4 @@
-"""The report's figures as inline SVG: run (per-run figures), campaign (across runs), filters
-(noise-reduction filters) and reduce (spectra reduced to plot size by mean power).
+"""The report's figures as inline SVG: run (per-run figures), campaign (across runs) and
+filters (noise-reduction filters); spectra are reduced to plot size by mean power
+(:mod:`benchctl.report.reduce`).
 """

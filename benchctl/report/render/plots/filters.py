@@ -4,7 +4,7 @@
   filter's output, with their confidence intervals; each IEEE 952 fit is drawn only over the τ
   range it was fitted on.
 * ``filter-asd``: the ASD of the raw record and of each filter's output on log axes, reduced to
-  log bins by mean power (:mod:`benchctl.report.render.plots.reduce`: levels and slopes are kept).
+  log bins by mean power (:mod:`benchctl.report.reduce`: levels and slopes are kept).
 * ``filter-response-<i>``: filter ``i``'s measured step response, gain |H(f)| with the noise
   ASD ratio, and group delay (:func:`benchctl.analysis.filters.filter_response`, as measured:
   points picked by index, never smoothed). The group delay is drawn where |H| ≥

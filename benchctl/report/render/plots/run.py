@@ -29,7 +29,7 @@ from matplotlib.figure import Figure
 from benchctl.bench import timing
 from benchctl.bench.config import BenchConfig, Profile
 from benchctl.report.model import RunReport
-from benchctl.report.render.plots.reduce import reduce_mean_power
+from benchctl.report.reduce import reduce_mean_power
 
 _RC = {
     "svg.fonttype": "path",  # glyphs as paths: the page needs no font
