@@ -165,3 +165,107 @@ def test_docs_name_existing_modules_and_objects() -> None:
             else:
                 missing.append(f"{doc.name}: {dotted}")
     assert not missing, missing
+
+
+# --------------------------------------------------------------------------- rooms inside stages
+
+#: analysis/ rooms (a sub-package, or a module at the stage's top) -> the rooms it may import.
+#: Shared by all: ``_base`` (result types, sample sources) and ``_lazy`` (package re-exports).
+ANALYSIS_ROOMS: dict[str, set[str]] = {
+    "_base": set(),
+    "_lazy": set(),
+    "spectrum": set(),
+    "allan": set(),
+    "fit": {"allan"},
+    "filters": {"allan"},
+    "settings": {"filters"},
+    "beat": {"settings"},
+    "rate": {"beat"},
+    "comb": {"spectrum", "beat", "rate", "settings"},
+    "calibration": {"rate"},
+    "filtered": {"filters", "settings"},
+    "pipeline": {"spectrum", "allan", "fit", "filters", "settings", "beat", "rate", "comb",
+                 "filtered"},
+    "__init__": {"pipeline", "settings", "spectrum", "allan", "fit", "beat", "rate", "comb"},
+}
+#: report/ rooms -> the rooms it may import. Renderers never compute; computing never renders.
+REPORT_ROOMS: dict[str, set[str]] = {
+    "model": set(),
+    "metrics": set(),
+    "files": set(),
+    "reduce": set(),
+    "progress": set(),
+    "tables": {"model", "metrics"},
+    "compute": {"model", "metrics", "tables", "files", "reduce"},
+    "render": {"model", "metrics", "tables", "files", "reduce"},
+    "tools": {"compute", "render", "model", "metrics", "tables", "files"},
+    "service": {"compute", "render", "tools", "model", "metrics", "tables", "files"},
+    "__init__": set(),
+}
+ROOMS = {"analysis": (ANALYSIS_ROOMS, {"_base", "_lazy"}), "report": (REPORT_ROOMS, set())}
+MAX_MODULES_PER_FOLDER = 15
+
+
+def _room(module: str) -> str:
+    parts = module.split(".")
+    return parts[2] if len(parts) > 2 else "__init__"
+
+
+def test_every_module_belongs_to_a_known_room() -> None:
+    unknown = [n for n in _modules() if _stage(n) in ROOMS
+               and _room(n) not in ROOMS[_stage(n)][0]]
+    assert unknown == []
+
+
+def _room_violations(mods: dict[str, Path], scanned: dict[str, Path]) -> list[str]:
+    """Imports of ``scanned`` modules that go against their stage's room rules."""
+    bad = []
+    for name, path in scanned.items():
+        stage = _stage(name)
+        if stage not in ROOMS:
+            continue
+        rules, shared = ROOMS[stage]
+        here = _room(name)
+        for dep in _imports(path, mods):
+            if _stage(dep) != stage or dep == f"benchctl.{stage}":
+                continue
+            there = _room(dep)
+            if there != here and there not in rules[here] | shared:
+                bad.append(f"{name} -> {dep}")
+    return sorted(bad)
+
+
+def test_rooms_inside_a_stage_import_one_way() -> None:
+    """E.g. ``fit/`` may use ``allan/``, never the reverse; renderers never compute."""
+    mods = _modules()
+    bad = _room_violations(mods, mods)
+    assert not bad, "imports against the rooms' order: " + ", ".join(bad)
+
+
+def test_room_rules_catch_a_renderer_that_computes(tmp_path: Path) -> None:
+    src = tmp_path / "m.py"
+    src.write_text("from benchctl.report.compute import batch\n"
+                   "from benchctl.analysis.fit.model import TERMS\n")
+    fake = {"benchctl.report.render.fake": src, "benchctl.analysis.allan.fake": src}
+    assert _room_violations(_modules(), fake) == [
+        "benchctl.analysis.allan.fake -> benchctl.analysis.fit.model",
+        "benchctl.report.render.fake -> benchctl.report.compute.batch"]
+
+
+def test_no_folder_holds_more_than_15_modules() -> None:
+    crowded = {}
+    for folder in [PKG, *(p for p in PKG.rglob("*") if p.is_dir() and p.name != "__pycache__")]:
+        plain = [p for p in folder.glob("*.py") if p.name != "__init__.py"]
+        if len(plain) > MAX_MODULES_PER_FOLDER:
+            crowded[str(folder.relative_to(PKG.parent))] = len(plain)
+    assert not crowded, crowded
+
+
+def test_documented_public_api_is_importable() -> None:
+    """The names README and docs promise: the package re-exports them from the rooms."""
+    from benchctl.analysis import allan, analyze_run, analyze_samples  # noqa: F401
+    from benchctl.analysis.allan import AllanResult, tau_grid
+    from benchctl.analysis.allan import allan as allan_fn
+
+    assert callable(allan_fn) and callable(analyze_run) and callable(analyze_samples)
+    assert AllanResult.__name__ == "AllanResult" and callable(tau_grid)
