@@ -1,4 +1,4 @@
-# Noise-reduction filters measured (docs/analysis.md "Noise-reduction filters"): one hour of the
+# Noise-reduction filters measured (docs/analysis/filters.md): one hour of the
 # x axis at ODR 100 Hz read at 19200 baud (~576 frames/s, ~6 frames per sensor update, the
 # published configuration) on a simulated bench with every IEEE 952 term and a spectral line
 # (configs/noise_bench.yaml: white 290 µg/√Hz, flicker B 50 µg, random walk K 10 µg/√s,

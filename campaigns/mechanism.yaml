@@ -2,7 +2,7 @@
 # Torn reads need pair reads (two single-byte SPI transactions); burst reads cannot tear.
 # Read-synchronous interference (the bench profile's coupling:) puts a comb into the sample
 # PSD in both modes. The report's "comb mechanism" verdict compares the two read modes
-# (docs/analysis.md, benchctl/report/compute/mechanism.py).
+# (docs/analysis/comb.md, benchctl/report/compute/mechanism.py).
 name: mechanism
 description: ODR 3200 Hz, y axis (crosses the 0x00/0xFF byte boundary), pair vs burst reads
 bench: ../configs/paper_bench.yaml

@@ -1,6 +1,6 @@
 # The paper bench's physics (configs/paper_bench.yaml) with every noise term on the x axis:
 # white 290 µg/√Hz + flicker B 50 µg + random walk K 10 µg/√s + a 7.5 Hz, 300 µg line.
-# Used by campaigns/filters.yaml (noise-reduction filters, docs/analysis.md).
+# Used by campaigns/filters.yaml (noise-reduction filters, docs/analysis/filters.md).
 name: noise
 description: paper bench, simulated, x axis with white + flicker + random walk + a 7.5 Hz tone
 port:

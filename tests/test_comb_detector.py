@@ -179,7 +179,7 @@ def test_chunked_source_and_speed() -> None:
     p = comb_psd(y, FS)
     t0 = time.perf_counter()
     detect_comb(p)
-    assert time.perf_counter() - t0 < 1.0  # ≈ 50 ms CPU (docs/analysis.md)
+    assert time.perf_counter() - t0 < 1.0  # ≈ 50 ms CPU (docs/analysis/comb.md)
     assert elapsed < 3.0  # PSD + search of a 60 s record; typically ≈ 0.1 s
 
 

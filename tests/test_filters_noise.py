@@ -5,7 +5,7 @@ K = 10 µg/√s at 100 Hz. Expected physics: a low-pass-like filter (Kalman, wav
 predictors) lowers the white noise where it removes bandwidth — PSD density and short-τ ADEV,
 and so the N of a full-range fit — but leaves the long-τ ADEV, hence every term fitted at
 τ ≥ its ``tau_unchanged_s``, unchanged (K within its CI). Ratios measured here are quoted in
-docs/analysis.md "Noise-reduction filters".
+docs/analysis/filters.md.
 """
 
 from __future__ import annotations
@@ -161,7 +161,7 @@ def test_identity_settings_leave_every_term_unchanged() -> None:
 @pytest.mark.slow
 @pytest.mark.skipif(not ADIS.parent.is_dir(), reason=f"{ADIS.parent} not present")
 def test_adis16405_kalman_from_its_own_fit() -> None:
-    """docs/analysis.md example: the shared ADIS16405 recording (x axis, 100 Hz, 1e6 samples)."""
+    """docs/analysis/filters.md example: the shared ADIS16405 recording (x, 100 Hz, 1e6 samples)."""
     x = np.loadtxt(ADIS, delimiter=",", skiprows=1, usecols=0)
     raw = _analyse(x)
     terms = noise_terms_from_fit(raw.fit)

@@ -4,7 +4,7 @@ Every record is generated here with numpy (white: normal; random walk: cumsum; f
 Kasdin–Walter fractional integration (1 - B)^(-1/2) by FFT convolution), never with
 benchctl.sim, and every expected value is computed here from the generator itself. Seeds are
 fixed (results reproducible) and differ from the seeds used to calibrate the fit's thresholds
-(docs/analysis.md). Tolerances are statistical: binomial standard errors are stated at each
+(docs/analysis/fit.md). Tolerances are statistical: binomial standard errors are stated at each
 assertion.
 """
 

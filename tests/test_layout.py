@@ -142,7 +142,7 @@ def test_docs_name_existing_modules_and_objects() -> None:
     import re
 
     root = PKG.parent
-    texts = [root / "README.md", *sorted((root / "docs").glob("*.md"))]
+    texts = [root / "README.md", *sorted((root / "docs").rglob("*.md"))]
     missing = []
     for doc in texts:
         text = doc.read_text(encoding="utf-8")
@@ -269,3 +269,22 @@ def test_documented_public_api_is_importable() -> None:
 
     assert callable(allan_fn) and callable(analyze_run) and callable(analyze_samples)
     assert AllanResult.__name__ == "AllanResult" and callable(tau_grid)
+
+
+def test_docs_name_only_relative_paths() -> None:
+    """README and docs name files relative to the repository (no path of one machine)."""
+    import re
+
+    root = PKG.parent
+    absolute = re.compile(r"(?<![\w.~])/(?:work|home|root|Users|mnt|opt/agents)/[\w./-]+")
+    found = [f"{doc.relative_to(root)}: {m}" for doc in [root / "README.md",
+                                                          *sorted((root / "docs").rglob("*.md"))]
+             for m in absolute.findall(doc.read_text(encoding="utf-8"))]
+    assert found == []
+
+
+def test_every_doc_page_is_linked_from_the_index() -> None:
+    root = PKG.parent
+    index = (root / "docs" / "analysis.md").read_text(encoding="utf-8")
+    pages = sorted(p.name for p in (root / "docs" / "analysis").glob("*.md"))
+    assert pages and all(f"(analysis/{p})" in index for p in pages)

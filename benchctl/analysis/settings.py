@@ -107,7 +107,7 @@ class AnalysisSettings(BaseModel):
     )
     fit_min_tau_s: float | None = Field(None, gt=0, description="extra lower τ limit, s")
     fit_max_tau_s: float | None = Field(None, gt=0, description="upper τ limit, s")
-    # noise-reduction filters (docs/analysis.md "Noise-reduction filters")
+    # noise-reduction filters (docs/analysis/filters.md)
     filters: tuple[FilterSpec, ...] = Field(
         (), description="filters applied to the analysed record, each analysed like it"
     )

@@ -104,7 +104,7 @@ def detect_comb(
     grid = spacing_grid(d_min, d_max, w.hi - 1, k_max)
     # effective trials: per level, Δ cells one tooth window (3 bins) wide at the top tooth M, for
     # dyadic M ≤ max_teeth: Σ_M M/3 ≈ (2/3)·K per unit Δ, i.e. (2/3)·(grid size); Monte-Carlo
-    # checked conservative (docs/analysis.md)
+    # checked conservative (docs/analysis/comb.md)
     log10_trials1 = math.log10(max(1.0, 2.0 / 3.0 * grid.size * len(LEVEL_TAILS)))
     ctx = SearchContext(w, d_min, d_max, k_max, min_teeth, log10_trials1, psd.nperseg)
     best, best2 = first_stage(w.code, grid, k_max, min_teeth, ctx.tables)

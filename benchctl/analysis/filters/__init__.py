@@ -6,7 +6,7 @@ Families (one module each): :mod:`.adaptive` (RLS and normalised-LMS one-step pr
 holds the strict pydantic models (``FilterSpec``, a discriminated union on ``name``) and
 :func:`parse_filter_arg` for ``--filter NAME[:k=v,...]``; :func:`apply_filter` applies one;
 :func:`filter_response` measures delay and bandwidth on synthetic inputs.
-Conventions and measurements: docs/analysis.md "Noise-reduction filters".
+Conventions and measurements: docs/analysis/filters.md.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ A campaign lists them under ``analysis.filters:`` (YAML mappings) and the CLI ta
 (``extra="forbid"``, no type coercion, no NaN/inf) so a bad parameter is one pydantic error
 whose ``loc`` is the field path (``filters[0].lam``) that ``benchctl validate`` turns into
 ``file:line:col``. Units are in the field names and descriptions. Identity settings (output ==
-input) are named in each model's docstring; docs/analysis.md "Noise-reduction filters".
+input) are named in each model's docstring; docs/analysis/filters.md.
 """
 
 from __future__ import annotations

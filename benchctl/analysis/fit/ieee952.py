@@ -33,7 +33,7 @@ statistic exceeds χ²₀.₉₉(points) (:func:`_contradiction`).
 likelihood ignores (Rotnitzky–Jewell: Λ* = Λ·var_naive/var_robust, the robust variance a
 sandwich with the model's full AVAR covariance; adjacent octaves correlate ≈ 0.5 for white FM,
 ≈ 0.9 for random-walk FM). A term is supported when Λ* ≥ :data:`SUPPORT_THRESHOLD` (per term,
-calibrated by simulation; docs/analysis.md gives the measured false-positive rates). 1σ
+calibrated by simulation; docs/analysis/fit.md gives the measured false-positive rates). 1σ
 intervals of c_j from the sandwich covariance; a dropped term gets the upper bound
 √min(c_j + 2σ_j, envelope) of the last fit that held it.
 
