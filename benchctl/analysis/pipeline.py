@@ -56,7 +56,10 @@ MAX_CHANGES_KEPT = 4_000_000
 class RecordingAnalysis(Result):
     """Spectral and Allan analysis of one record. ``rate_hz``: sample rate used (Hz);
     ``scale_g_per_unit``: g per input unit; ``density_band_hz`` band of the noise density;
-    ``fit``/``bench_fit`` are ``None`` when the τ range holds too few points (``fit_error``)."""
+    ``noise_density_ci_ug_rthz`` its 68.3 % interval (low, high) in µg/√Hz and
+    ``noise_density_dof`` its equivalent degrees of freedom (None: not computed);
+    ``fit``/``bench_fit`` are ``None`` when the τ range holds too few points (``fit_error``);
+    ``notes``: caveats of the record's analysis, one sentence each."""
 
     n_samples: int
     rate_hz: float
@@ -75,6 +78,9 @@ class RecordingAnalysis(Result):
     #: each filter of ``settings.filters`` and the analysis of its output
     #: (:mod:`benchctl.analysis.filtered`)
     filtered: tuple[FilteredAnalysis, ...] = ()
+    noise_density_ci_ug_rthz: tuple[float, float] | None = None
+    noise_density_dof: float | None = None
+    notes: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)

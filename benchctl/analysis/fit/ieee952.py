@@ -162,7 +162,8 @@ def _warnings(full: FitProblem, p: FitProblem, theta: np.ndarray, keep: np.ndarr
 @dataclass(frozen=True)
 class BenchPolyFit(Result):
     """σ(τ) = a1 τ⁻² + a2 τ⁻¹ + a3 + a4 τ + a5 τ² (OLS on ADEV). Units: a1 g·s², a2 g·s,
-    a3 g, a4 g/s, a5 g/s²; ``rms_residual_g`` of the ADEV fit."""
+    a3 g, a4 g/s, a5 g/s²; ``rms_residual_g`` of the ADEV fit; ``warnings`` human-readable
+    caveats of the fit (one sentence each) for the report."""
 
     a1_g_s2: float
     a2_g_s: float
@@ -173,6 +174,7 @@ class BenchPolyFit(Result):
     tau_min_s: float
     tau_max_s: float
     n_points: int
+    warnings: tuple[str, ...] = ()
 
     def model_adev_g(self, tau_s: np.ndarray) -> np.ndarray:
         """Fitted ADEV (g) at ``tau_s``."""
