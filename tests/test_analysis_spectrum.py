@@ -11,7 +11,8 @@ from scipy.signal import welch
 
 from benchctl.analysis.beat.torn import TornEventSource
 from benchctl.analysis.comb.lines import comb_spacing, find_lines
-from benchctl.analysis.spectrum.welch import noise_density_ug_rthz, welch_psd
+from benchctl.analysis.spectrum.density import noise_density_ug_rthz
+from benchctl.analysis.spectrum.welch import welch_psd
 from benchctl.bench.config import BenchConfig
 from benchctl.bench.timing import beat_hz, predict
 from tests.sources import CountingSource

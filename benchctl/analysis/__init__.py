@@ -27,6 +27,7 @@ __getattr__, __dir__ = lazy_exports(__name__, {
     "Comb": "benchctl.analysis.comb.lines",
     "Ieee952Fit": "benchctl.analysis.fit.model",
     "Lines": "benchctl.analysis.comb.lines",
+    "NoiseDensity": "benchctl.analysis.spectrum.density",
     "NoiseTerm": "benchctl.analysis.fit.model",
     "Psd": "benchctl.analysis.spectrum.welch",
     "RecordingAnalysis": "benchctl.analysis.pipeline",
@@ -53,7 +54,8 @@ __getattr__, __dir__ = lazy_exports(__name__, {
     "fit_ieee952": "benchctl.analysis.fit.ieee952",
     "host_payload_bits_per_s": "benchctl.analysis.rate.repeats",
     "mcu_payload_bits_per_s": "benchctl.analysis.rate.repeats",
-    "noise_density_ug_rthz": "benchctl.analysis.spectrum.welch",
+    "noise_density": "benchctl.analysis.spectrum.density",
+    "noise_density_ug_rthz": "benchctl.analysis.spectrum.density",
     "psd_peak_interval": "benchctl.analysis.comb.detect",
     "repair": "benchctl.analysis.beat.torn",
     "repeat_stats": "benchctl.analysis.rate.repeats",
@@ -99,7 +101,12 @@ if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
     )
     from benchctl.analysis.rate.update_rate import UpdateRateEstimate, estimate_update_rate
     from benchctl.analysis.settings import AnalysisSettings
-    from benchctl.analysis.spectrum.welch import Psd, noise_density_ug_rthz, welch_psd
+    from benchctl.analysis.spectrum.density import (
+        NoiseDensity,
+        noise_density,
+        noise_density_ug_rthz,
+    )
+    from benchctl.analysis.spectrum.welch import Psd, welch_psd
 
 __all__ = [
     "AllanResult",
@@ -109,6 +116,7 @@ __all__ = [
     "Comb",
     "Ieee952Fit",
     "Lines",
+    "NoiseDensity",
     "NoiseTerm",
     "Psd",
     "RecordingAnalysis",
@@ -135,6 +143,7 @@ __all__ = [
     "fit_ieee952",
     "host_payload_bits_per_s",
     "mcu_payload_bits_per_s",
+    "noise_density",
     "noise_density_ug_rthz",
     "psd_peak_interval",
     "repair",

@@ -47,9 +47,12 @@ from benchctl.analysis.rate.repeats import (
 )
 from benchctl.analysis.rate.update_rate import UpdateRateEstimate, estimate_update_rate
 from benchctl.analysis.settings import AnalysisSettings
-from benchctl.analysis.spectrum.welch import Psd, noise_density_ug_rthz, welch_psd
+from benchctl.analysis.spectrum.density import noise_density
+from benchctl.analysis.spectrum.welch import Psd, welch_psd
 
 MAX_CHANGES_KEPT = 4_000_000
+#: two-sided level of ``RecordingAnalysis.noise_density_ci_ug_rthz``
+DENSITY_CONFIDENCE = 0.683
 
 
 @dataclass(frozen=True)
@@ -179,7 +182,7 @@ def _recording(
         source, rate_hz, scale=scale, nperseg=s.nperseg, overlap=s.overlap, chunk=s.chunk_samples
     )
     band = _band(s, signal_nyquist_hz)
-    density = noise_density_ug_rthz(psd, band)
+    nd = noise_density(psd, band, confidence=DENSITY_CONFIDENCE, line_alpha=s.density_line_alpha)
     lines, comb = _lines_and_comb(psd, source, rate_hz, scale, s)
     av: AllanResult = allan(
         source, rate_hz, scale=scale, grid=s.tau_grid, per_decade=s.tau_per_decade,
@@ -197,9 +200,11 @@ def _recording(
         err = str(exc)
     return RecordingAnalysis(
         n_samples=len(source), rate_hz=float(rate_hz), unit=unit, scale_g_per_unit=scale,
-        psd=psd, density_band_hz=(float(band[0]), float(band[1])), noise_density_ug_rthz=density,
-        lines=lines, comb=comb, allan=av, fit=fit, bench_fit=bench, fit_error=err,
-        settings=s.model_dump(mode="json"),
+        psd=psd, density_band_hz=(float(band[0]), float(band[1])),
+        noise_density_ug_rthz=nd.value_ug_rthz, lines=lines, comb=comb, allan=av, fit=fit,
+        bench_fit=bench, fit_error=err, settings=s.model_dump(mode="json"),
+        noise_density_ci_ug_rthz=nd.ci_ug_rthz, noise_density_dof=nd.dof,
+        notes=tuple(n for n in (psd.segment_note(), *nd.notes) if n),
     )
 
 

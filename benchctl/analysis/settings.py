@@ -27,6 +27,10 @@ class AnalysisSettings(BaseModel):
         description="default band as fractions of the signal Nyquist "
         "(min(frame rate, update rate)/2)",
     )
+    density_line_alpha: float = Field(
+        0.01, gt=0, lt=1, description="chance that white noise puts a line (left out of the "
+        "noise density) anywhere in the density band"
+    )
     # lines and combs
     peak_prominence_db: float = Field(
         10.0, gt=0, description="line threshold above the running-median floor, dB"

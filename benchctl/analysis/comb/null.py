@@ -6,13 +6,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 from scipy import special
 from scipy.ndimage import maximum_filter1d, median_filter
-from scipy.signal import get_window
 
+from benchctl.analysis.spectrum.edf import welch_bin_dof
 from benchctl.analysis.spectrum.welch import Psd
 
 LEVEL_TAILS: tuple[float, ...] = (1e-2, 1e-3, 1e-4, 1e-6, 1e-9)
@@ -30,24 +29,9 @@ _LN10 = math.log(10.0)
 
 
 def welch_dof(psd: Psd) -> float:
-    """Equivalent χ² degrees of freedom ν of one Welch bin (Welch 1967, overlap correlation)."""
-    return _welch_dof(psd.window, int(psd.nperseg), int(psd.noverlap), int(psd.n_segments))
-
-
-@lru_cache(maxsize=32)
-def _welch_dof(window: str, nperseg: int, noverlap: int, n_segments: int) -> float:
-    k = max(1, n_segments)
-    w = get_window(window, nperseg).astype(float)
-    e2 = float(np.sum(w * w))
-    step = max(1, nperseg - noverlap)
-    acc = 0.0
-    for j in range(1, k):
-        s = j * step
-        if s >= nperseg:
-            break
-        rho = (float(np.sum(w[:-s] * w[s:])) / e2) ** 2
-        acc += (1.0 - j / k) * rho
-    return 2.0 * k / (1.0 + 2.0 * acc)
+    """Equivalent χ² degrees of freedom ν of one Welch bin (Welch 1967, overlap correlation;
+    :func:`benchctl.analysis.spectrum.edf.welch_bin_dof`)."""
+    return welch_bin_dof(psd.window, int(psd.nperseg), int(psd.noverlap), int(psd.n_segments))
 
 
 _A_GRID = np.geomspace(0.2, 1e5, 400)

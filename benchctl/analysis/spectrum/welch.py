@@ -1,11 +1,13 @@
-"""Power spectral density (Welch), noise density, accumulated block by block.
+"""Power spectral density (Welch), accumulated block by block.
 
 Conventions: one-sided PSD in g²/Hz (``scipy.signal.welch``: Hann window, ``scaling="density"``,
 ``detrend=False`` after the record's mean is subtracted — DC removed once for the whole record,
 which is cheaper than per-segment detrending and identical for a static sensor), averaged
 over all segments of the record (mean). The amplitude spectral density is ASD = √PSD (one-sided) in
-g/√Hz; the *noise density* is the median ASD over a band, in µg/√Hz. The frequency axis comes
-from the sample rate passed in — for bench runs the MCU frame rate measured from its counters.
+g/√Hz; the *noise density* over a band is :mod:`benchctl.analysis.spectrum.density`. The
+frequency axis comes from the sample rate passed in — for bench runs the MCU frame rate measured
+from its counters. A segment longer than the record is clipped to it (one segment), and
+:meth:`Psd.segment_note` says so.
 
 Large records: the record is processed in groups of whole Welch segments, each group read and
 converted to float64 on its own, and the per-group means are combined with segment-count weights;
@@ -25,7 +27,8 @@ from benchctl.analysis._base import DEFAULT_CHUNK, Result, SampleSource, source_
 
 @dataclass(frozen=True)
 class Psd(Result):
-    """One-sided Welch PSD: ``freq_hz`` (Hz), ``psd_g2_hz`` (g²/Hz); segment bookkeeping."""
+    """One-sided Welch PSD: ``freq_hz`` (Hz), ``psd_g2_hz`` (g²/Hz); segment bookkeeping
+    (``requested_nperseg``: the segment asked for, when longer than the record)."""
 
     freq_hz: np.ndarray
     psd_g2_hz: np.ndarray
@@ -35,11 +38,20 @@ class Psd(Result):
     n_segments: int
     window: str = "hann"
     detrend: str = "record mean"
+    requested_nperseg: int | None = None
 
     @property
     def resolution_hz(self) -> float:
         """Bin spacing fs / nperseg (Hz)."""
         return self.fs_hz / self.nperseg
+
+    def segment_note(self) -> str | None:
+        """One sentence when the requested segment was longer than the record (else None)."""
+        if self.requested_nperseg is None or self.requested_nperseg <= self.nperseg:
+            return None
+        return (f"nperseg {self.requested_nperseg} exceeds the record ({self.nperseg} samples):"
+                f" the PSD is one segment of {self.nperseg} samples ({self.resolution_hz:.4g} Hz "
+                "bins), which weights the middle of the record most (Hann window)")
 
     def asd_ug_rthz(self) -> np.ndarray:
         """One-sided amplitude spectral density √PSD in µg/√Hz."""
@@ -57,13 +69,15 @@ def welch_psd(
 ) -> Psd:
     """Welch PSD of ``source`` (× ``scale`` → g) at ``fs_hz``; see the module conventions.
 
-    ``nperseg`` is clipped to the record length; ``overlap`` is a fraction in [0, 1).
+    ``nperseg`` is clipped to the record length (``Psd.requested_nperseg`` keeps the request);
+    ``overlap`` is a fraction in [0, 1).
     """
     n = len(source)
     if n < 8:
         raise ValueError(f"record too short for a PSD: {n} samples")
     if not 0.0 <= overlap < 1.0:
         raise ValueError(f"overlap must be in [0, 1), got {overlap!r}")
+    requested = int(nperseg)
     nperseg = int(min(nperseg, n))
     noverlap = round(overlap * nperseg)
     noverlap = min(noverlap, nperseg - 1)
@@ -93,13 +107,5 @@ def welch_psd(
         nperseg=nperseg,
         noverlap=noverlap,
         n_segments=n_seg,
+        requested_nperseg=requested if requested > nperseg else None,
     )
-
-
-def noise_density_ug_rthz(psd: Psd, band_hz: tuple[float, float]) -> float:
-    """Median one-sided ASD (µg/√Hz) over ``band_hz = (low, high)`` Hz (inclusive)."""
-    lo, hi = band_hz
-    sel = (psd.freq_hz >= lo) & (psd.freq_hz <= hi)
-    if not np.any(sel):
-        raise ValueError(f"no PSD bins in band {lo:g}…{hi:g} Hz")
-    return float(np.median(np.sqrt(psd.psd_g2_hz[sel]))) * 1e6
