@@ -31,7 +31,7 @@ from benchctl.analysis.beat.torn import (
     detect_torn,
     torn_indices,
 )
-from benchctl.analysis.comb.detect import psd_peak_interval
+from benchctl.analysis.comb.detect import fundamental_note, psd_peak_interval
 from benchctl.analysis.comb.expect import run_comb_check
 from benchctl.analysis.comb.lines import Comb, Lines, find_lines
 from benchctl.analysis.filtered import FilteredAnalysis, analyse_filters
@@ -204,7 +204,7 @@ def _recording(
         noise_density_ug_rthz=nd.value_ug_rthz, lines=lines, comb=comb, allan=av, fit=fit,
         bench_fit=bench, fit_error=err, settings=s.model_dump(mode="json"),
         noise_density_ci_ug_rthz=nd.ci_ug_rthz, noise_density_dof=nd.dof,
-        notes=tuple(n for n in (psd.segment_note(), *nd.notes) if n),
+        notes=tuple(n for n in (psd.segment_note(), *nd.notes, fundamental_note(comb)) if n),
     )
 
 
@@ -321,7 +321,7 @@ def analyze_run(
     comb_spacing = ((rec.comb.spacing_hz, rec.comb.spacing_stderr_hz)
                     if rec.comb.found and rec.comb.spacing_hz is not None else None)
     beat = select_beat(measured_update, tb, comb_spacing, f_frame, beat_predicted_hz,
-                       update_rate_predicted_hz, s, torn.count)
+                       update_rate_predicted_hz, s, torn.count, fundamental_note(rec.comb))
     comb_hz, chk = run_comb_check(rec.comb, est, tb, f_frame, update_rate_predicted_hz, s)
     if chk is not None and chk.note:
         beat["notes"] = (*beat["notes"], chk.note)

@@ -8,7 +8,10 @@ Beat = |f_update − k·f_frame|, k = round(f_update/f_frame) (Hz). Sources, fir
    note when they differ by more than 5 combined standard errors and 1e-6 relative).
 2. ``"torn-events"``: :func:`benchctl.analysis.beat.estimate_torn_beat` found an unambiguous
    line. An ambiguous one gives no beat (None) and a note with the candidates.
-3. ``"signal"``: the comb spacing of the sample PSD (``comb_spacing``, None without a comb).
+3. ``"signal"``: the comb spacing of the sample PSD (``comb_spacing``, None without a comb),
+   unless it may be a harmonic of the beat (``comb_caveat``: its fundamental is below what the
+   record resolves, or ambiguous): then the beat is None and the caveat is the note — never
+   a harmonic printed as the beat.
 
 The inputs are plain (value Hz, standard error Hz or None) pairs, so this room needs neither the
 rate estimators nor the comb detector.
@@ -41,6 +44,7 @@ def select_beat(
     update_rate_predicted_hz: float | None,
     s: AnalysisSettings,
     torn_count: int,
+    comb_caveat: str | None = None,
 ) -> dict[str, Any]:
     """The beat fields of :class:`benchctl.analysis.pipeline.RunAnalysis` (module docstring)."""
     notes: list[str] = []
@@ -66,6 +70,8 @@ def select_beat(
     elif tb.found and not tb.ambiguous:
         beat, err, src = tb.beat_hz, tb.beat_stderr_hz, "torn-events"
         k, regime = tb.alias_order, tb.regime
+    elif comb_spacing is not None and comb_caveat:
+        notes.append(f"beat not measured: {comb_caveat}")
     elif comb_spacing is not None:
         (beat, err), src = comb_spacing, "signal"
     k_pred = alias_order(f_r, update_rate_predicted_hz) if update_rate_predicted_hz else None

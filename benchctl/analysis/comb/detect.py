@@ -42,15 +42,21 @@ Frequencies in Hz, PSD in g²/Hz, prominences in dB above the mean noise floor.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from benchctl.analysis._base import DEFAULT_CHUNK, SampleSource
 from benchctl.analysis.comb.lines import Comb
 from benchctl.analysis.comb.null import LEVEL_TAILS, SUB_ALPHA, gamma_isf, whiten
-from benchctl.analysis.comb.psd import comb_psd
+from benchctl.analysis.comb.psd import comb_psd, fine_nperseg
 from benchctl.analysis.comb.search import Candidate, SearchContext, first_stage, spacing_grid
-from benchctl.analysis.spectrum.welch import Psd
+from benchctl.analysis.spectrum.welch import Psd, welch_psd
+
+#: sub-spacings Δ/m examined for the fundamental, m = 2 … MAX_SUB
+MAX_SUB = 5
+#: the shortest sub-spacing whose positions are examined, PSD bins (teeth ±1 bin apart)
+SUB_MIN_BINS = 4.0
 
 
 def detect_comb(
@@ -158,17 +164,22 @@ def detect_comb(
     ambiguous = False
     limit = math.log10(SUB_ALPHA / 4.0)
     subs = []
-    for mult in range(2, 6):
-        if win.delta / mult < 0.98 * d_min:
+    tested = 1
+    for mult in range(2, MAX_SUB + 1):
+        if win.delta / mult < SUB_MIN_BINS:  # a targeted test, below the search's floor too
             break
+        tested = mult
         s, s_weak, k_new, p_new = ctx.sub_teeth(win, mult)
         if s <= limit and k_new.size:
             subs.append((s, mult, k_new, p_new))
         elif s <= limit + 2.0 or s_weak <= limit:
             ambiguous = True
+    sub_tested = win.delta / tested * res if tested >= 2 else None
     if subs:
         _s, mult, k_new, p_new = min(subs, key=lambda t: t[0])
         win = _adopt_sub(ctx, win, mult, k_new, p_new)
+    if _unresolved(win.delta, d_min):
+        flags.append("fundamental unresolved")
     # another comb, not harmonically related, about as significant
     for c in good:
         other = int(np.sum(~ctx.on_comb(win, c.fbin, 2.0)))
@@ -216,8 +227,35 @@ def detect_comb(
         threshold_db=10.0 * math.log10(gamma_isf(LEVEL_TAILS[win.level - 1], w.a)),
         bins_per_spacing=spacing / res,
         flags=tuple(flags),
+        sub_tested_hz=sub_tested,
         **base,
     )
+
+
+def fundamental_note(comb: Comb) -> str | None:
+    """One sentence when a found comb's spacing may not be its fundamental (flags
+    "fundamental unresolved" or "fundamental ambiguous"), else None."""
+    if not comb.found or comb.spacing_hz is None:
+        return None
+    floor = SUB_MIN_BINS * (comb.resolution_hz or 0.0)
+    if "fundamental unresolved" in comb.flags:
+        return (f"the sample-PSD comb at {comb.spacing_hz:.6g} Hz may not be its fundamental: "
+                f"sub-spacings Δ/m (m ≤ {MAX_SUB}) below {floor:.3g} Hz ({SUB_MIN_BINS:g} "
+                "bins of its PSD) could not be examined there nor settled on a finer PSD of "
+                "the record, so its teeth may lie on a finer comb")
+    if "fundamental ambiguous" in comb.flags:
+        return (f"the sample-PSD comb at {comb.spacing_hz:.6g} Hz has an ambiguous "
+                "fundamental: weaker power at its sub-spacings or a second comb")
+    return None
+
+
+def _unresolved(delta: float, d_min: float) -> bool:
+    """Whether a spacing of ``delta`` bins may be a harmonic of a fundamental the search could
+    not see: some Δ/m (m ≤ :data:`MAX_SUB`) too fine to examine (< :data:`SUB_MIN_BINS`) whose
+    (m − 1)-th multiple lies below the searched range (``d_min``), so that no smaller multiple
+    of it was there to be found instead."""
+    return any(delta / m < SUB_MIN_BINS and (m - 1) * delta / m < 0.98 * d_min
+               for m in range(2, MAX_SUB + 1))
 
 
 def _adopt_sub(ctx: SearchContext, win: Candidate, mult: int, k_new: np.ndarray,
@@ -263,7 +301,41 @@ def psd_peak_interval(
         bins_per_spacing=bins_per_spacing, min_segments=min_segments, overlap=overlap,
         max_nperseg=max_nperseg, chunk=chunk,
     )
-    return detect_comb(
+    comb = detect_comb(
         psd, min_spacing_hz=min_spacing_hz, max_spacing_hz=max_spacing_hz, alpha=alpha,
         min_teeth=min_teeth, max_teeth=max_teeth,
     )
+    if not (comb.found and comb.spacing_hz and "fundamental unresolved" in comb.flags):
+        return comb
+    nperseg = fine_nperseg(len(source), psd.nperseg)
+    if nperseg < 2 * psd.nperseg:
+        return comb  # the record holds no finer resolution: it stays unresolved
+    fine = welch_psd(source, rate_hz, scale=scale, nperseg=nperseg, overlap=overlap,
+                     chunk=chunk)
+    return _finer(comb, fine, alpha=alpha, min_teeth=min_teeth, max_teeth=max_teeth)
+
+
+def _finer(comb: Comb, fine: Psd, *, alpha: float, min_teeth: int, max_teeth: int) -> Comb:
+    """``comb`` (flagged "fundamental unresolved") re-examined on the finer PSD ``fine``,
+    searched over [Δ/(MAX_SUB + ½), 1.05·Δ] (at least 4 of its bins). A comb found there
+    whose own fundamental is resolved decides: at Δ (within 3 combined standard errors or a
+    quarter bin) ``comb`` is kept with the flag "fundamental checked on a finer PSD" instead
+    of "fundamental unresolved" (the coarse PSD averages more segments); at another spacing
+    (Δ/m, or teeth the coarse PSD merged into a wrong spacing) it replaces ``comb`` with the
+    flag "fundamental from a finer PSD". No comb, or one still unresolved, leaves ``comb``
+    as it is."""
+    delta = float(comb.spacing_hz or 0.0)
+    res = fine.resolution_hz
+    got = detect_comb(
+        fine, min_spacing_hz=max(SUB_MIN_BINS * res, delta / (MAX_SUB + 0.5)),
+        max_spacing_hz=1.05 * delta, alpha=alpha, min_teeth=min_teeth, max_teeth=max_teeth,
+    )
+    if not got.found or not got.spacing_hz or "fundamental unresolved" in got.flags:
+        return comb
+    tol = max(3.0 * math.hypot(comb.spacing_stderr_hz or 0.0, got.spacing_stderr_hz or 0.0),
+              0.25 * res)
+    if abs(got.spacing_hz - delta) <= tol:  # Δ confirmed
+        kept = tuple(f for f in comb.flags if f != "fundamental unresolved")
+        return replace(comb, flags=(*kept, "fundamental checked on a finer PSD"),
+                       sub_tested_hz=got.sub_tested_hz)
+    return replace(got, flags=(*got.flags, "fundamental from a finer PSD"))

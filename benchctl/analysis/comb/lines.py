@@ -109,9 +109,15 @@ class Comb(Result):
       (dB above the mean floor), ``teeth_psd_g2_hz`` and ``floor_g2_hz`` (g²/Hz);
     * ``threshold_db``: tooth level used (dB above the floor); ``resolution_hz``,
       ``bins_per_spacing``, ``dof`` (χ² degrees of freedom of a bin), ``psd_nperseg``,
-      ``psd_n_segments``, ``search_range_hz``; ``flags``: warnings ("too few teeth", "not
-      significant", "fundamental ambiguous", "spacing at the resolution limit", "spacing at the
-      search edge", "few averaged segments", "teeth capped", "empty search range").
+      ``psd_n_segments``, ``search_range_hz``; ``sub_tested_hz``: the smallest sub-spacing
+      Δ/m (m ≤ 5) whose positions were examined for power (Hz; None: not even Δ/2);
+      ``flags``: warnings ("too few teeth", "not significant", "fundamental ambiguous",
+      "fundamental unresolved" (a sub-spacing Δ/m, m ≤ 5, is below what the record resolves:
+      the comb may be a harmonic of one finer than that), "fundamental from a finer PSD" (the
+      comb Δ/m found on a PSD up to 4× finer replaced it), "fundamental checked on a finer
+      PSD" (Δ itself confirmed there),
+      "spacing at the resolution limit", "spacing at the search edge", "few averaged
+      segments", "teeth capped", "empty search range").
     """
 
     found: bool
@@ -140,6 +146,7 @@ class Comb(Result):
     psd_n_segments: int | None = None
     search_range_hz: tuple[float, float] | None = None
     flags: tuple[str, ...] = ()
+    sub_tested_hz: float | None = None
 
 
 def _coherence(f: np.ndarray, nu: np.ndarray) -> np.ndarray:

@@ -53,6 +53,12 @@ def comb_nperseg(
     return need if need <= cap else _largest_fast_len(cap)
 
 
+def fine_nperseg(n_samples: int, nperseg: int, *, gain: int = 4) -> int:
+    """A Welch segment up to ``gain`` × ``nperseg`` and at most the record (a fast FFT length,
+    samples): the finer PSD that resolves sub-spacings the comb PSD cannot."""
+    return _largest_fast_len(min(int(n_samples), int(gain) * int(nperseg)))
+
+
 def comb_psd(
     source: SampleSource,
     rate_hz: float,
