@@ -37,7 +37,8 @@ def test_relations_are_named() -> None:
     assert sub.relation is not None and sub.relation.startswith("1/3·Δ")
     other = check_comb(51.3, 1e-4, 388.8, 1e-6, 3459.46, 0.02)  # Δ = 39.74 Hz
     assert other.read_synchronous is False and other.note is not None
-    assert "not related to it by a fold of order ≤ 59 or a small ratio" in other.note
+    assert "not related to it by a fold of order ≤ 260, 1/m of one (m ≤ 5) or a small ratio" \
+        in other.note
     vague = check_comb(51.3, 1e-3, 97.2, 0.2, 576.5766, 0.02)  # f_u known to ±0.2 Hz only
     assert vague.read_synchronous is None and vague.note is not None
     assert "cannot be told from a coincidence" in vague.note
@@ -103,11 +104,63 @@ def test_a_delta_known_too_poorly_is_not_compared() -> None:
 
 def test_torn_beat_with_unresolved_sign_still_gives_delta() -> None:
     """ODR 3200 @ 103600 baud, pair, 20 s (the demo's hardest run): the torn-event beat
-    (0.625 Hz) is measured but its sign is not; Δ is that beat and the detector's 1.25 Hz comb
-    is named as its 2nd harmonic."""
+    (0.625 Hz) is measured but its sign is not; Δ is that beat, and the sample-PSD comb (the
+    detector's 1.25 Hz = 2Δ before it re-searched on a finer PSD) agrees with it."""
     ra, truth, _, _ = sim_run(paper_bench(), odr=3200, baud=103600, mode="pair", axis="y",
                               seconds=20, seed=0)
     assert ra.update_rate_beat_hz is None  # the sign was not resolved
     assert ra.comb_expected_hz == pytest.approx(truth.beat_hz, rel=1e-3)
-    note = next(n for n in ra.notes if n.startswith("sample-PSD comb spacing"))
-    assert "2/1·Δ: a harmonic" in note and "torn-event beat" in note
+    assert ra.comb_agrees is True
+    assert not any(n.startswith("sample-PSD comb spacing") for n in ra.notes)
+
+
+# ------------------------------------------------------------ issue 19, finding 5
+
+F_R_57600 = 57600 / 33.3  # Hz, the frame rate at 57 600 baud (BRR exact: 1729.7297 Hz)
+
+
+def test_a_sub_harmonic_of_a_folded_tooth_is_named() -> None:
+    """ODR 3200 / 57 600: Δ = |f_u − 2 f_r| = 349.06 Hz; its 5th tooth folds to |5Δ − f_r| =
+    15.568 Hz, the comb the simulator shows; 3.892 Hz (a quarter of it) was noted "not
+    related" (only folds and p/q·Δ were tried). It is |5Δ − f_r|/4 to 1e-4."""
+    f_u, f_r = 3110.4, F_R_57600
+    delta = expected_comb_spacing_hz(f_u, f_r)[0]
+    s = abs(5 * delta - f_r) / 4 * (1 + 1e-4)
+    chk = check_comb(s, 2e-4, f_u, 9e-6, f_r, 0.02)
+    assert chk.relation is not None and chk.relation.startswith("|5·Δ − 1·f_frame|/4")
+    assert chk.read_synchronous is True
+
+
+def test_delta_over_five_not_a_far_fold() -> None:
+    """ODR 25 / 57 600 (odr_sweep.yaml, 120 s, pair, y): comb 0.885936 ± 1.1e-5 Hz, Δ =
+    |f_r − 71 f_u| = 4.42969 Hz. It was explained as |77Δ − 14 f_u| (off by 0.37 %, inside an
+    allowance of 77 × the error of Δ); it is Δ/5 to 1e-5, within its standard error."""
+    f_u, f_r = 24.3000005, F_R_57600
+    chk = check_comb(0.885936, 1.1e-5, f_u, 9e-6, f_r, 0.02)
+    assert chk.relation is not None and chk.relation.startswith("1/5·Δ")
+    assert "77" not in (chk.note or "")
+
+
+def test_a_relation_must_fit_within_the_spacings_standard_error() -> None:
+    """The old allowance added 0.2 % of the spacing to every relation: |5Δ − f_r| (15.5676 Hz
+    at ODR 3200 / 57 600, known to 5e-5 Hz from the update rate) was named for a spacing
+    0.15 % (23 standard errors) off it. Now a relation must fit within 3 combined standard
+    errors; the search reaches far enough to call the spacing unrelated."""
+    f_u, f_r = 3110.4, F_R_57600
+    delta = expected_comb_spacing_hz(f_u, f_r)[0]
+    fold = abs(5 * delta - f_r)
+    assert check_comb(fold * (1 + 5e-5), 1e-3, f_u, 9e-6, f_r, 0.02).relation is not None
+    chk = check_comb(fold * 1.0015, 1e-3, f_u, 9e-6, f_r, 0.02)
+    assert chk.relation is None
+    assert chk.read_synchronous is False and "not related" in (chk.note or "")
+
+
+def test_a_harmonic_of_a_poorly_known_delta_is_named_conditionally() -> None:
+    """103 600 baud, burst: the update rate is only predicted (±0.2 % = ±6.2 Hz), so Δ =
+    0.625 Hz cannot be compared with the old detector's 1.2501 ± 0.002 Hz comb; the note
+    names 2Δ of the central value (no verdict: read_synchronous stays None)."""
+    chk = check_comb(1.2501, 0.00198, 3110.4, 6.22, 3111.025, 0.02)
+    assert chk.read_synchronous is None
+    assert chk.conditional_relation == "2/1·Δ"
+    assert chk.note is not None and "cannot be compared" in chk.note
+    assert "it is 2/1·Δ of its central value 0.625 Hz" in chk.note

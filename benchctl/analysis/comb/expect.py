@@ -31,16 +31,18 @@ from benchctl.analysis.rate.update_rate import UpdateRateEstimate
 from benchctl.analysis.settings import AnalysisSettings
 from benchctl.bench.timing import read_sync_comb_hz
 
-#: largest tooth number j and harmonic numbers p, q tried to explain a detected spacing
+#: largest tooth number j, numerator p and divisor (q, or m of a folded tooth) tried to
+#: explain a detected spacing
 MAX_FOLD_TOOTH = 256
 MAX_RATIO = 4
+MAX_DIVISOR = 5
 #: largest total chance that an unrelated spacing matches one of the relations tried
 RELATION_CHANCE = 0.01
 #: a search stopped by the chance budget before this order cannot call a spacing unrelated
 MIN_DECIDED_ORDER = 16
-#: relative systematic error allowed on a detected spacing (a folded lattice is not an exact
-#: comb: its fitted spacing is off by up to ~0.15 % on the simulator)
-SPACING_SYSTEMATIC = 2e-3
+#: standard errors (combined: the detected spacing's and the relation's) within which a
+#: relation is named
+RELATION_SIGMAS = 3.0
 
 
 def expected_comb_spacing_hz(update_rate_hz: float, frame_rate_hz: float) -> tuple[float, int]:
@@ -55,7 +57,9 @@ class CombCheck:
     """``expected_hz`` (Δ), ``tolerance_hz`` used, ``agrees`` (detected within it),
     ``relation`` (how the detected spacing follows from Δ when it does not agree, else None)
     ``note`` (one sentence for the report when it does not agree) and ``decidable`` (False
-    when the update rate is too uncertain to relate the spacing to Δ)."""
+    when the update rate is too uncertain to relate the spacing to Δ); ``conditional_relation``:
+    when Δ is too uncertain to compare, the small ratio p/q·Δ of its central value that the
+    spacing matches within 3 of its standard errors (named in the note, not a verdict)."""
 
     expected_hz: float
     tolerance_hz: float
@@ -63,6 +67,7 @@ class CombCheck:
     relation: str | None
     note: str | None
     decidable: bool = True
+    conditional_relation: str | None = None
 
     @property
     def read_synchronous(self) -> bool | None:
@@ -94,16 +99,22 @@ def check_comb(spacing_hz: float, spacing_stderr_hz: float | None, update_rate_h
         note = (f"sample-PSD comb spacing {spacing_hz:.6g} Hz cannot be compared with the "
                 f"read-synchronous spacing {delta:.6g} Hz: that is known only to ±{tol:.3g} Hz "
                 f"({source}, the update rate to ±{update_rate_err_hz:.3g} Hz)")
-        return CombCheck(delta, tol, False, None, note, False)
+        cond = _ratio_of_central(spacing_hz, spacing_stderr_hz or 0.0, delta)
+        if cond:
+            note += (f"; it is {cond} of its central value {delta:.6g} Hz within "
+                     f"{RELATION_SIGMAS:g} standard errors, which holds only if that value does")
+        return CombCheck(delta, tol, False, None, note, False, cond)
     if abs(spacing_hz - delta) <= tol:
         return CombCheck(delta, tol, True, None, None)
-    relation, order = _relation(spacing_hz, spacing_stderr_hz or 0.0, delta, sigma_delta,
-                                frame_rate_hz, update_rate_hz, update_rate_err_hz)
+    relation, order = _relation(spacing_hz, spacing_stderr_hz or 0.0, delta, frame_rate_hz,
+                                update_rate_hz, update_rate_err_hz, delta_err_hz)
     decidable = relation is not None or order >= MIN_DECIDED_ORDER
     if relation:
         why = f" = {relation}"
     elif decidable:
-        why = f", not related to it by a fold of order ≤ {order} or a small ratio"
+        why = (f", not related to it by a fold of order ≤ {order}, 1/m of one (m ≤ "
+               f"{MAX_DIVISOR}) or a small ratio within {RELATION_SIGMAS:g} combined standard "
+               "errors")
     else:
         why = (f"; with the update rate known to ±{update_rate_err_hz:.3g} Hz a relation to it "
                "cannot be told from a coincidence")
@@ -112,43 +123,99 @@ def check_comb(spacing_hz: float, spacing_stderr_hz: float | None, update_rate_h
     return CombCheck(delta, tol, False, relation, note, decidable)
 
 
-def _relation(s: float, se_s: float, delta: float, sigma_delta: float, f_r: float, f_u: float,
-              err_u: float) -> tuple[str | None, int]:
-    """(relation, order searched): the simplest relation of the detected spacing ``s`` to Δ —
-    a folded tooth |j·Δ − n·f_frame| or |j·Δ − n·f_update| (j = 2…:data:`MAX_FOLD_TOOTH`) or
-    a ratio p/q·Δ (p, q ≤ :data:`MAX_RATIO`), in order of complexity (j, resp. p + q), each
-    within its propagated allowance a (j·σ_Δ, + n·σ_u about the update rate, + the larger of
-    3 s.e. of ``s`` and :data:`SPACING_SYSTEMATIC`·s).
+def _ratio_of_central(s: float, se_s: float, delta: float) -> str | None:
+    """The simplest ratio p/q·Δ (1/1 first, then p ≤ :data:`MAX_RATIO`, q ≤
+    :data:`MAX_DIVISOR`, p + q ascending) within :data:`RELATION_SIGMAS` standard errors
+    ``se_s`` of ``s`` (Hz), as text; None without one (or without a standard error)."""
+    if se_s <= 0 or delta <= 0:
+        return None
+    if abs(s - delta) <= RELATION_SIGMAS * se_s:
+        return "1/1·Δ"
+    for order in range(2, MAX_RATIO + MAX_DIVISOR + 1):
+        for value, _d, _u, text in _candidates(order, delta, math.inf, math.inf):
+            if abs(s - value) <= RELATION_SIGMAS * se_s:
+                return text.split(":")[0]
+    return None
 
-    Look-elsewhere: every candidate tried adds the chance 2a/(f_frame/2) that an unrelated
+
+def _d_delta_d_update(update_rate_hz: float, frame_rate_hz: float) -> float:
+    """dΔ/df_update of :func:`expected_comb_spacing_hz` (±1 when reads skip, ∓n when they
+    oversample)."""
+    f_u, f_r = update_rate_hz, frame_rate_hz
+    if f_u >= f_r:
+        k = round(f_u / f_r)
+        return 1.0 if f_u >= k * f_r else -1.0
+    n = math.floor(f_r / f_u + 0.5)
+    return -float(n) if f_r >= n * f_u else float(n)
+
+
+def _candidates(order: int, delta: float, f_r: float, f_u: float,
+                ) -> list[tuple[float, float, float, str]]:
+    """The relations of complexity ``order`` (module docstring of :func:`_relation`): (value
+    Hz, ∂value/∂Δ, ∂value/∂f_update at fixed Δ, text)."""
+    out: list[tuple[float, float, float, str]] = []
+    for q in range(1, MAX_DIVISOR + 1):
+        p = order - q
+        if 1 <= p <= MAX_RATIO and p != q and math.gcd(p, q) == 1:
+            kind = "a harmonic" if q == 1 else "a sub-harmonic" if p == 1 else "a ratio"
+            out.append((p * delta / q, p / q, 0.0,
+                        f"{p}/{q}·Δ: {kind} of the read-synchronous spacing"))
+    for m in range(1, MAX_DIVISOR + 1):
+        j = order - m + 1
+        if not 1 <= j <= MAX_FOLD_TOOTH:
+            continue
+        for base, name, on_u in ((f_r, "f_frame", 0.0), (f_u, "f_update", 1.0)):
+            n = round(j * delta / base)
+            if n < 1:
+                continue
+            fold = j * delta - n * base
+            sign = 1.0 if fold >= 0 else -1.0
+            about = "the frame rate" if name == "f_frame" else "the update rate"
+            what = (f"tooth {j} of the comb folded about {about}" if m == 1 else
+                    f"a sub-harmonic (1/{m}) of tooth {j} of the comb folded about {about}")
+            div = "" if m == 1 else f"/{m}"
+            out.append((abs(fold) / m, sign * j / m, -sign * n * on_u / m,
+                        f"|{j}·Δ − {n}·{name}|{div}: {what} (its fundamental is Δ = "
+                        f"{delta:.6g} Hz)"))
+    return out
+
+
+def _relation(s: float, se_s: float, delta: float, f_r: float, f_u: float, err_u: float,
+              delta_err: float | None = None) -> tuple[str | None, int]:
+    """(relation, order searched): the simplest relation of the detected spacing ``s`` (Hz,
+    standard error ``se_s``) to Δ, tried in order of complexity — a ratio p/q·Δ (p ≤
+    :data:`MAX_RATIO`, q ≤ :data:`MAX_DIVISOR`; complexity p + q), a folded tooth
+    |j·Δ − n·f_frame| or |j·Δ − n·f_update| (n = round(j·Δ/base) ≥ 1, j ≤
+    :data:`MAX_FOLD_TOOTH`) or 1/m of one (m ≤ :data:`MAX_DIVISOR`; complexity j + m − 1).
+    A relation is named when |s − value| ≤ a = √((3·se_s)² + e²), e its propagated allowance:
+    the update rate's allowance ``err_u`` (≈ 3 standard errors) carried through Δ and the
+    base (|∂value/∂f_update|·err_u, the dependence of Δ on f_update included), or, when Δ is
+    known directly (``delta_err``, a measured beat), |∂value/∂Δ|·delta_err + the base's
+    share of ``err_u``; at equal complexity the closest in allowances wins.
+
+    Look-elsewhere: every relation tried adds the chance 2a/(f_frame/2) that an unrelated
     spacing matches it; the search stops once the total would exceed
     :data:`RELATION_CHANCE` (a poorly known update rate leaves few orders), and the order
     reached is returned with no relation."""
-    slack = max(3.0 * se_s, SPACING_SYSTEMATIC * s) + 1e-6 * max(f_r, f_u)
+    slope = _d_delta_d_update(f_u, f_r)
     chance = 0.0
-    for order in range(2, MAX_FOLD_TOOTH + 1):
-        cands: list[tuple[float, float, str]] = []  # (value, allowance, text)
-        for base, name, err_b in ((f_r, "f_frame", 0.0), (f_u, "f_update", err_u)):
-            n = round(order * delta / base)
-            if n >= 1:
-                about = "the frame rate" if name == "f_frame" else "the update rate"
-                allow = order * sigma_delta + n * err_b + slack
-                cands.append((abs(order * delta - n * base), allow,
-                              f"|{order}·Δ − {n}·{name}|: tooth {order} of the comb folded about "
-                              f"{about} (its fundamental is Δ = {delta:.6g} Hz)"))
-        for q in range(1, MAX_RATIO + 1):
-            p = order - q
-            if 1 <= p <= MAX_RATIO and p != q and math.gcd(p, q) == 1:
-                kind = "a harmonic" if q == 1 else "a sub-harmonic" if p == 1 else "a ratio"
-                cands.append((p * delta / q, p / q * sigma_delta + slack,
-                              f"{p}/{q}·Δ: {kind} of the read-synchronous spacing"))
-        for value, allow, text in cands:
+    for order in range(2, MAX_FOLD_TOOTH + MAX_DIVISOR):
+        best: tuple[float, str] | None = None
+        for value, d_delta, d_u, text in _candidates(order, delta, f_r, f_u):
+            if delta_err is None:
+                e = abs(d_delta * slope + d_u) * err_u
+            else:
+                e = abs(d_delta) * delta_err + abs(d_u) * err_u
+            allow = math.hypot(RELATION_SIGMAS * se_s, e) + 1e-9 * max(f_r, f_u)
             chance += 4.0 * allow / f_r
             if chance > RELATION_CHANCE:
-                return None, order - 1
-            if abs(s - value) <= allow:
-                return text, order
-    return None, MAX_FOLD_TOOTH
+                return (best[1], order) if best else (None, order - 1)
+            off = abs(s - value) / allow
+            if off <= 1.0 and (best is None or off < best[0]):
+                best = (off, text)
+        if best is not None:
+            return best[1], order
+    return None, MAX_FOLD_TOOTH + MAX_DIVISOR - 1
 
 
 def run_comb_check(comb: Comb, est: UpdateRateEstimate, tb: BeatEstimate, frame_rate_hz: float,
