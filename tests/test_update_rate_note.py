@@ -46,3 +46,56 @@ def test_no_note_when_the_mean_estimate_agrees() -> None:
     assert ra.update_rate.update_rate_hz == pytest.approx(truth.update_rate_hz, rel=1e-5)
     notes = from_run_analysis(ra).notes
     assert not any(n.startswith("update_rate from the mean repeats") for n in notes), notes
+
+
+# ------------------------------------------- issue 19, finding 7: at the analysis level
+
+def test_headline_update_rate_is_the_phase_connected_fit() -> None:
+    """The run's headline update rate is the change-instant fit with its standard error; the
+    bench's formula stays beside it (integer repeats as published, mean repeats with its own
+    standard error)."""
+    ra, truth, _, _ = sim_run(paper_bench(False), odr=100, baud=19200, mode="burst", axis="x",
+                              seconds=60, seed=4)
+    assert ra.update_rate_source == "change instants"
+    assert ra.update_rate_hz == ra.update_rate.update_rate_hz
+    assert ra.update_rate_stderr_hz == ra.update_rate.update_rate_stderr_hz
+    assert ra.update_rate_stderr_hz is not None and ra.update_rate_stderr_hz > 0
+    assert abs(ra.update_rate_hz - truth.update_rate_hz) <= 4 * ra.update_rate_stderr_hz
+    mean, se = ra.effective_update_hz_mean, ra.effective_update_hz_mean_stderr
+    assert mean is not None and se is not None
+    assert se == pytest.approx(mean * ra.repeats.mean_repeats_stderr / ra.repeats.mean_repeats)
+    assert ra.effective_update_hz_mode == pytest.approx(ra.payload_bits_per_s / (24 * 6))
+
+
+def test_headline_from_the_torn_events_when_reads_do_not_oversample() -> None:
+    """ODR 3200 @ 100 000 baud, pair reads (skip regime): no change-instant rate; the headline
+    is the torn-event update rate f_r·(k ± beat/f_r), with its standard error."""
+    ra, truth, _, _ = sim_run(paper_bench(), odr=3200, baud=100000, mode="pair", axis="y",
+                              n_frames=1 << 17, seed=3)
+    assert not ra.update_rate.observable
+    assert ra.update_rate_source == "torn events"
+    assert ra.update_rate_hz == ra.update_rate_beat_hz and ra.update_rate_stderr_hz
+    assert abs(ra.update_rate_hz - truth.update_rate_hz) <= max(4 * ra.update_rate_stderr_hz,
+                                                                1e-6 * truth.update_rate_hz)
+    assert ra.effective_update_hz_mean is None and ra.effective_update_hz_mean_stderr is None
+
+
+def _mean_note(ra) -> bool:  # type: ignore[no-untyped-def]
+    return any(n.startswith("the bench's formula with the mean repeats") for n in ra.notes)
+
+
+@pytest.mark.slow
+def test_mean_repeats_bias_is_noted_by_the_analysis() -> None:
+    """ODR 100 @ 19200 (≈ 5.93 frames per update), burst reads, 120 s, 10 seeds: with the
+    paper bench's interference pulse the mean-repeats rate is +0.18…+0.34 % off (the issue's
+    +0.22 %, unnoted) while the phase-connected rate is right to < 1e-6; RunAnalysis.notes
+    says so in every run (measured 20/20 over seeds 200–219, 0/80 false notes without the
+    pulse over four configurations: docs/analysis/rate.md). Without it: at most one note."""
+    noted = {True: 0, False: 0}
+    for coupling in (True, False):
+        for seed in range(10):
+            ra, truth, _, _ = sim_run(paper_bench(coupling), odr=100, baud=19200, mode="burst",
+                                      axis="x", seconds=120, seed=300 + seed)
+            assert ra.update_rate_hz == pytest.approx(truth.update_rate_hz, rel=1e-6)
+            noted[coupling] += _mean_note(ra)
+    assert noted[True] >= 9 and noted[False] <= 1, noted

@@ -37,6 +37,11 @@ from benchctl.analysis.comb.lines import Comb, Lines, find_lines
 from benchctl.analysis.filtered import FilteredAnalysis, analyse_filters
 from benchctl.analysis.fit.ieee952 import BenchPolyFit, fit_bench_poly, fit_ieee952
 from benchctl.analysis.fit.model import Ieee952Fit
+from benchctl.analysis.rate.headline import (
+    headline_update_rate,
+    mean_repeats_note,
+    mean_repeats_rate_stderr_hz,
+)
 from benchctl.analysis.rate.repeats import (
     RepeatStats,
     change_indices,
@@ -109,6 +114,11 @@ class RunAnalysis(Result):
     (:mod:`benchctl.analysis.comb.expect`; = the beat only when reads do not oversample);
     ``comb_agrees``: the detected comb is at it; ``comb_read_synchronous``: at it or following
     from it by a fold or a small ratio (both None without a comb or an update rate).
+    ``update_rate_hz`` ± ``update_rate_stderr_hz``: the headline update rate
+    (:mod:`benchctl.analysis.rate.headline`; ``update_rate_source`` ``"change instants"`` or
+    ``"torn events"``, all None when not measured); ``effective_update_hz_mean_stderr``: the
+    standard error of ``effective_update_hz_mean`` (a note when that differs from the
+    headline).
     """
 
     recording: RecordingAnalysis
@@ -144,6 +154,10 @@ class RunAnalysis(Result):
     comb_expected_hz: float | None = None
     comb_agrees: bool | None = None
     comb_read_synchronous: bool | None = None
+    update_rate_hz: float | None = None
+    update_rate_stderr_hz: float | None = None
+    update_rate_source: str | None = None
+    effective_update_hz_mean_stderr: float | None = None
 
 
 def _band(settings: AnalysisSettings, signal_nyquist_hz: float) -> tuple[float, float]:
@@ -325,6 +339,13 @@ def analyze_run(
     comb_hz, chk = run_comb_check(rec.comb, est, tb, f_frame, update_rate_predicted_hz, s)
     if chk is not None and chk.note:
         beat["notes"] = (*beat["notes"], chk.note)
+    head, head_se, head_src = headline_update_rate(est, beat["update_rate_beat_hz"],
+                                                   beat["update_rate_beat_stderr_hz"])
+    mean_hz = eff(bits, reps.mean_repeats)
+    mean_se = mean_repeats_rate_stderr_hz(mean_hz, reps) if mean_hz is not None else None
+    rate_note = mean_repeats_note(mean_hz, mean_se, head, head_se, head_src)
+    if rate_note:
+        beat["notes"] = (*beat["notes"], rate_note)
     return RunAnalysis(
         recording=rec,
         recording_raw=rec_raw,
@@ -334,7 +355,8 @@ def analyze_run(
         payload_bits_per_s_host=bits_host,
         repeats=reps,
         effective_update_hz_mode=eff(bits, reps.repeat_count),
-        effective_update_hz_mean=eff(bits, reps.mean_repeats),
+        effective_update_hz_mean=mean_hz,
+        effective_update_hz_mean_stderr=mean_se,
         effective_update_hz_mode_host=eff(bits_host, reps.repeat_count),
         effective_update_hz_mean_host=eff(bits_host, reps.mean_repeats),
         update_rate=est,
@@ -347,5 +369,8 @@ def analyze_run(
         comb_expected_hz=comb_hz,
         comb_agrees=None if chk is None else chk.agrees,
         comb_read_synchronous=None if chk is None else chk.read_synchronous,
+        update_rate_hz=head,
+        update_rate_stderr_hz=head_se,
+        update_rate_source=head_src,
         **beat,
     )
