@@ -45,6 +45,7 @@ import math
 from dataclasses import replace
 
 import numpy as np
+from scipy.stats import t as student_t
 
 from benchctl.analysis._base import DEFAULT_CHUNK, SampleSource
 from benchctl.analysis.comb.lines import Comb
@@ -200,10 +201,7 @@ def detect_comb(
     kf = win.k.astype(float)
     f_hz = win.fbin * res
     spacing = float(np.dot(kf, f_hz) / np.dot(kf, kf))
-    resid = f_hz - kf * spacing
-    dof = max(1, kf.size - 1)
-    s2 = max(float(np.dot(resid, resid)) / dof, res**2 / 12.0)
-    stderr = math.sqrt(s2 / float(np.dot(kf, kf)))
+    stderr = spacing_stderr_hz(kf, f_hz - kf * spacing, res)
     coh = float(abs(np.mean(np.exp(2j * np.pi * f_hz / spacing))))
     prom = 10.0 * np.log10(w.r[win.peak])
     return Comb(
@@ -230,6 +228,23 @@ def detect_comb(
         sub_tested_hz=sub_tested,
         **base,
     )
+
+
+def spacing_stderr_hz(k: np.ndarray, resid_hz: np.ndarray, resolution_hz: float) -> float:
+    """Standard error (Hz) of the least-squares spacing Σk·f/Σk² through 0 from the teeth's
+    harmonic numbers ``k`` and residuals ``resid_hz``: the HC3 (leverage-corrected sandwich)
+    variance Σ k²·r²/(1 − h)² / (Σk²)², h = k²/Σk² (teeth of unequal precision, a
+    misplaced weak tooth), times the Student quantile t(0.8415, n − 1) so that ± 1 standard
+    error covers 68.3 % with few teeth; at least 10⁻³ resolution / √Σk² (teeth exactly on
+    bins). Coverage measured in docs/analysis/comb.md."""
+    kk = float(np.dot(k, k))
+    n = int(k.size)
+    if n < 2 or kk <= 0:
+        return math.inf
+    h = np.minimum(k * k / kk, 0.999)
+    var = float(np.sum(k * k * resid_hz * resid_hz / (1.0 - h) ** 2)) / kk**2
+    floor = 1e-3 * resolution_hz / math.sqrt(kk)
+    return max(math.sqrt(var) * float(student_t.ppf(0.8415, n - 1)), floor)
 
 
 def fundamental_note(comb: Comb) -> str | None:
