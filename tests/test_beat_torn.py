@@ -145,3 +145,33 @@ def test_window_helpers() -> None:
     assert alias_candidates(0.202, 1.665, 2.035) == [(2, -1)]
     assert sorted(alias_candidates(0.03, 0.9, 1.1)) == [(1, -1), (1, 1)]
     assert alias_candidates(0.45, 0.416, 0.509) == [(0, 1)]
+
+
+def _z_scores(rng: np.random.Generator, n_records: int, near: bool) -> np.ndarray:
+    """(estimate − true)/stated standard error of the torn-event beat on ``n_records`` random
+    configurations of this file's generator (2¹⁶ frames each): far from synchronism (ODR 1600
+    or 3200, 57 600–230 400 baud, beats 1–40 % of f_r) or near it (ODR 3200, 100–108 kbaud)."""
+    z: list[float] = []
+    while len(z) < n_records:
+        odr = 3200 if near else int(rng.choice([1600, 3200]))
+        baud = float(rng.uniform(100000, 108000) if near else rng.uniform(57600, 230400))
+        s, f_r, _f_u, beat, _k = pair_stream(odr, baud, 1 << 16, seed=int(rng.integers(1 << 30)))
+        if not near and not 0.01 <= beat / f_r <= 0.40:
+            continue
+        b = estimate_torn_beat(torn_indices(s), s.size, f_r, nominal_odr_hz=odr, samples=s)
+        assert b.found and not b.ambiguous and b.beat_stderr_hz, b.reason
+        z.append((b.beat_hz - beat) / b.beat_stderr_hz)
+    return np.asarray(z)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("near", [False, True], ids=["far", "near-synchronism"])
+def test_beat_stderr_covers(near: bool) -> None:
+    """``beat_stderr_hz`` (the report's beat uncertainty) is not optimistic: ± 1 s.e. covers
+    the true beat in ≥ 68.3 % − 3 s.e. of 200 records and ± 2 s.e. in ≥ 95 % − 3 s.e.
+    Measured here: far 78.0 % / 97.0 %, near 76.5 % / 98.0 % (± 2.9 / 1.2; other seeds
+    82.5 / 97.0 and 79.0 / 98.0): somewhat conservative at 1 s.e., with rare outliers
+    (largest |z| 4.6 and 3.8 here, 8.3 in 200 others)."""
+    z = _z_scores(np.random.default_rng(11 if near else 10), 200, near)
+    one, two = float(np.mean(np.abs(z) <= 1.0)), float(np.mean(np.abs(z) <= 2.0))
+    assert one >= 0.683 - 3 * 0.033 and two >= 0.954 - 3 * 0.015, (one, two)
