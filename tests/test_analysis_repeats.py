@@ -169,3 +169,40 @@ def test_torn_count_matches_simulator_at_3200(baud: float) -> None:
     r = detect_torn(s, truth.frame_rate_hz)
     assert truth.torn_frames > 1000
     assert abs(r.count - truth.torn_frames) <= 0.002 * truth.torn_frames
+
+
+def _held_jittered(rng: np.random.Generator, n: int, period: float,
+                   jitter: float) -> np.ndarray:
+    """Frames 0…n−1 reading a sensor whose k-th update happens at frame (k + φ)·period + a
+    white timing jitter (``jitter`` frames rms), 0.8 LSB noise (≈ 35 % equal consecutive
+    updates): int16 samples."""
+    m = int(n / period) + 3
+    t_upd = np.sort((np.arange(m) + rng.uniform()) * period + jitter * rng.standard_normal(m))
+    k = np.searchsorted(t_upd, np.arange(n), side="right")
+    return np.round(0.8 * rng.standard_normal(m + 2))[k].astype(np.int16)
+
+
+@pytest.mark.parametrize("jitter", [0.0, 0.05])
+def test_update_rate_stderr_covers(jitter: float) -> None:
+    """The change-instant standard error (the headline update rate's) over 300 records of
+    10⁵ frames, periods uniform in 2.2–80 frames: ± 1 s.e. covers ≥ 68.3 % − 3 s.e., ± 2 s.e.
+    ≥ 95.4 % − 3 s.e., and no record is off by more than 5 s.e. Before, periods near ratios of
+    small integers (20.000, 48.999, 73.250, 34.0007 frames) were off by up to 20 s.e. (the
+    rounding to frames is a slow sawtooth there) and P = 4.999 with 0.05 frame jitter lost its
+    phase connection (66 % of the instants rejected, off by 106 s.e.). Measured (other
+    seeds): jitter 0 → 85.3 % / 99.0 %, largest 2.9; 0.05 → 98.0 / 100 %; 0.1 → 100 / 100 %
+    (the quantisation floor dominates: conservative); 0.3 → 61.5 / 93.0 %, largest 2.7
+    (200 records)."""
+    rng = np.random.default_rng(7 + int(100 * jitter))
+    z = []
+    for _ in range(300):
+        period = float(rng.uniform(2.2, 80.0))
+        s = _held_jittered(rng, 100_000, period, jitter)
+        ch, _, (ln, cn) = change_indices(s)
+        st = repeat_stats_from_histogram(ln, cn, s.size)
+        est = estimate_update_rate(ch, st.mean_repeats, frame_rate_hz=1000.0)
+        assert est.observable and est.period_frames and est.period_stderr_frames
+        z.append((est.period_frames - period) / est.period_stderr_frames)
+    za = np.abs(np.asarray(z))
+    assert np.mean(za <= 1) >= 0.683 - 3 * 0.027 and np.mean(za <= 2) >= 0.954 - 3 * 0.012
+    assert za.max() <= 5.0, za.max()

@@ -164,3 +164,29 @@ def test_a_harmonic_of_a_poorly_known_delta_is_named_conditionally() -> None:
     assert chk.conditional_relation == "2/1·Δ"
     assert chk.note is not None and "cannot be compared" in chk.note
     assert "it is 2/1·Δ of its central value 0.625 Hz" in chk.note
+
+
+def test_teeth_on_the_folded_lattice_are_named_and_random_teeth_are_not() -> None:
+    """A comb fitted to teeth at folds |m·Δ − n·f_frame| (a spacing that is no single
+    relation) is named by its teeth; teeth drawn uniformly below f_frame/2 are named in at most
+    a few of 200 draws (the lattice check's chance level is 1e-3 per draw)."""
+    import numpy as np
+
+    f_u, f_r = 3110.4, 2305.0766
+    delta = expected_comb_spacing_hz(f_u, f_r)[0]
+    res = 0.01
+    folds = sorted({abs(m * delta - round(m * delta / f_r) * f_r) for m in range(1, 13)})
+    teeth = np.asarray(folds)
+    spacing = 61.7  # a spacing fitted through them, itself related to nothing
+    plain = check_comb(spacing, 1e-3, f_u, 0.01, f_r, 0.02)
+    assert plain.relation is None
+    named = check_comb(spacing, 1e-3, f_u, 0.01, f_r, 0.02, teeth_hz=teeth, resolution_hz=res)
+    assert named.relation is not None and "read-synchronous lattice" in named.relation
+    assert named.read_synchronous and named.decidable and not named.agrees
+    rng = np.random.default_rng(3)
+    false = 0
+    for _ in range(200):
+        rnd = np.sort(rng.uniform(0.0, f_r / 2, teeth.size))
+        chk = check_comb(spacing, 1e-3, f_u, 0.01, f_r, 0.02, teeth_hz=rnd, resolution_hz=res)
+        false += chk.relation is not None
+    assert false <= 3, false

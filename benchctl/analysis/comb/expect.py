@@ -25,6 +25,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+from scipy.stats import binom
+
 from benchctl.analysis.beat.estimate import BeatEstimate
 from benchctl.analysis.comb.lines import Comb
 from benchctl.analysis.rate.update_rate import UpdateRateEstimate
@@ -43,6 +46,10 @@ MIN_DECIDED_ORDER = 16
 #: standard errors (combined: the detected spacing's and the relation's) within which a
 #: relation is named
 RELATION_SIGMAS = 3.0
+#: teeth m·Δ of the lattice a comb's teeth are checked against, and the largest chance that
+#: unrelated teeth land on it as often (:func:`_on_lattice`)
+LATTICE_TEETH = 64
+LATTICE_ALPHA = 1e-3
 
 
 def expected_comb_spacing_hz(update_rate_hz: float, frame_rate_hz: float) -> tuple[float, int]:
@@ -81,7 +88,8 @@ class CombCheck:
 def check_comb(spacing_hz: float, spacing_stderr_hz: float | None, update_rate_hz: float,
                update_rate_err_hz: float, frame_rate_hz: float,
                rel_tolerance: float, delta_err_hz: float | None = None,
-               source: str | None = None) -> CombCheck:
+               source: str | None = None, teeth_hz: np.ndarray | None = None,
+               resolution_hz: float | None = None) -> CombCheck:
     """Compare a detected comb spacing (Hz) with the read-synchronous Δ.
 
     Tolerance = max(``rel_tolerance``·Δ, σ_Δ, 3·``spacing_stderr_hz``), σ_Δ = c·
@@ -89,7 +97,9 @@ def check_comb(spacing_hz: float, spacing_stderr_hz: float | None, update_rate_h
     errors; predicted, the profile's allowance) unless ``delta_err_hz`` gives it directly (a
     measured beat). A tolerance above Δ/2 cannot tell anything apart: the check is then
     undecided (``read_synchronous`` None). ``source``: what Δ was computed from, for the note
-    (default: the update rate and the frame rate)."""
+    (default: the update rate and the frame rate). ``teeth_hz``/``resolution_hz``: the comb's
+    teeth (Hz) and PSD resolution, for :func:`_on_lattice` when no relation of the spacing
+    fits (a comb fitted to a folded lattice that is not one exact comb)."""
     delta, c = expected_comb_spacing_hz(update_rate_hz, frame_rate_hz)
     source = source or (f"from the update rate {update_rate_hz:.7g} Hz and the frame rate "
                         f"{frame_rate_hz:.7g} Hz")
@@ -108,6 +118,9 @@ def check_comb(spacing_hz: float, spacing_stderr_hz: float | None, update_rate_h
         return CombCheck(delta, tol, True, None, None)
     relation, order = _relation(spacing_hz, spacing_stderr_hz or 0.0, delta, frame_rate_hz,
                                 update_rate_hz, update_rate_err_hz, delta_err_hz)
+    if relation is None and teeth_hz is not None and resolution_hz:
+        relation = _on_lattice(np.asarray(teeth_hz, dtype=float), delta, frame_rate_hz,
+                               update_rate_hz, update_rate_err_hz, delta_err_hz, resolution_hz)
     decidable = relation is not None or order >= MIN_DECIDED_ORDER
     if relation:
         why = f" = {relation}"
@@ -121,6 +134,41 @@ def check_comb(spacing_hz: float, spacing_stderr_hz: float | None, update_rate_h
     note = (f"sample-PSD comb spacing {spacing_hz:.6g} Hz is not the read-synchronous spacing "
             f"{delta:.6g} Hz ({source}; tolerance ±{tol:.3g} Hz){why}")
     return CombCheck(delta, tol, False, relation, note, decidable)
+
+
+def _on_lattice(teeth: np.ndarray, delta: float, f_r: float, f_u: float, err_u: float,
+                delta_err: float | None, res: float) -> str | None:
+    """The relation text when the comb's teeth (Hz) lie on the read-synchronous lattice
+    |m·Δ − n·f_frame|, |m·Δ − n·f_update| (m ≤ :data:`LATTICE_TEETH`, n = round(m·Δ/base)),
+    each within half a PSD bin plus its propagated allowance (as in :func:`_relation`): at
+    least 3/4 of the teeth, with a binomial chance ≤ :data:`LATTICE_ALPHA` that unrelated
+    teeth land that often (per-tooth chance = the lattice's covered share of [0, f_frame/2]).
+    Else None."""
+    slope = _d_delta_d_update(f_u, f_r)
+    pts, allow = [], []
+    for m in range(1, LATTICE_TEETH + 1):
+        for base, on_u in ((f_r, 0.0), (f_u, 1.0)):
+            n = round(m * delta / base)
+            fold = m * delta - n * base
+            sign = 1.0 if fold >= 0 else -1.0
+            if delta_err is None:
+                e = abs(sign * (m * slope - n * on_u)) * err_u
+            else:
+                e = m * delta_err + n * on_u * err_u
+            pts.append(abs(fold))
+            allow.append(0.5 * res + e)
+    p, a = np.asarray(pts), np.asarray(allow)
+    if teeth.size < 4:
+        return None
+    hits = int(np.sum(np.any(np.abs(teeth[:, None] - p[None, :]) <= a[None, :], axis=1)))
+    q = min(1.0, float(np.sum(2.0 * a)) / (0.5 * f_r))
+    if hits < 0.75 * teeth.size or q >= 1.0:
+        return None
+    if float(binom.sf(hits - 1, teeth.size, q)) > LATTICE_ALPHA:
+        return None
+    return (f"its teeth ({hits} of {teeth.size}) lie on the read-synchronous lattice "
+            f"|m·Δ − n·f_frame|, |m·Δ − n·f_update| (m ≤ {LATTICE_TEETH}; Δ = {delta:.6g} Hz): "
+            "a comb fitted to folded teeth, its spacing no single relation")
 
 
 def _ratio_of_central(s: float, se_s: float, delta: float) -> str | None:
@@ -246,5 +294,5 @@ def run_comb_check(comb: Comb, est: UpdateRateEstimate, tb: BeatEstimate, frame_
     if not comb.found or comb.spacing_hz is None:
         return expected_comb_spacing_hz(f_u, frame_rate_hz)[0], None
     chk = check_comb(comb.spacing_hz, comb.spacing_stderr_hz, f_u, err, frame_rate_hz,
-                     s.beat_tolerance, delta_err, source)
+                     s.beat_tolerance, delta_err, source, comb.teeth_freq_hz, comb.resolution_hz)
     return chk.expected_hz, chk

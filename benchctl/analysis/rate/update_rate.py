@@ -11,8 +11,12 @@ Method:
 2. Phase coherence: fold the first ≈256 updates' change indices (≥ 64 changes) at trial periods
    P₀·(1 ± 3 %) and take the period maximising the Rayleigh statistic |Σ exp(2πi c_j / P)| / n.
 3. Phase-connected least squares: assign k_j = round((c_j - c_0)/P), fit c_j = φ + P k_j,
-   reject |residual - median| > 0.75 frame (torn fragments), refit; repeat on spans growing ×4
-   until the whole record is used. Standard error from the residual scatter.
+   reject |residual - median| > 1.25 frame (off the grid: torn fragments), refit; repeat on
+   spans growing ×4 until the whole record is used. Standard error from the residual
+   scatter, at least the RMS distance to the periods consistent with every change instant
+   rounded to its frame (:func:`_feasible_rms`): near a ratio of small integers the rounding is a
+   slow sawtooth, not independent errors, and the scatter alone understates the error up to
+   20-fold.
 4. ``update_rate_hz = frame_rate_hz / P``.
 
 Only meaningful when reads oversample updates by ≥ 2 frames per update (typical run ≥ 2);
@@ -29,6 +33,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from benchctl.analysis._base import Result
+
+#: a change instant farther than this from the median residual is off the update grid (frames):
+#: rounding to the frame spreads the residuals over one frame, so a run of residuals near one
+#: end and the instant that slips to the other (a period near an integer) stay in
+OFF_GRID_FRAMES = 1.25
+#: largest timing allowance (frames) before the change instants are called inconsistent
+#: with one grid (:func:`_feasible_width`)
+MAX_JITTER_FRAMES = 1.0
+JITTER_FACTOR = 1.0
 
 
 @dataclass(frozen=True)
@@ -69,13 +82,53 @@ def _fit(c: np.ndarray, period: float) -> tuple[float, float, float, np.ndarray]
         slope = float(((kk - kbar) * (cc - cc.mean())).sum() / skk) if skk > 0 else period
         phi = float(cc.mean() - slope * kbar)
         res = c - (phi + slope * k)
-        keep = np.abs(res - np.median(res[keep])) <= 0.75
+        keep = np.abs(res - np.median(res[keep])) <= OFF_GRID_FRAMES
     kk = k[keep]
     res = c[keep] - (phi + slope * kk)
     dof = max(1, kk.size - 2)
     skk = float(((kk - kk.mean()) ** 2).sum())
     stderr = math.sqrt(float((res**2).sum()) / dof / skk) if skk > 0 else math.inf
     return phi, slope, stderr, keep
+
+
+def _feasible_rms(c: np.ndarray, period: float, m: int = 200) -> float:
+    """RMS distance (frames) from ``period`` to the periods P consistent with change instants
+    ``c`` (frames, sorted, inliers) each being the first frame at or after an update
+    φ + k·P (P uniform over them): for i < j, (c_j − c_i − 1 − ε)/(k_j − k_i) < P <
+    (c_j − c_i + 1 + ε)/(k_j − k_i), k = round((c − c_0)/P), over the pairs of the first and
+    the last ``m`` instants and 2m spread evenly over the record. ε = 0 when they are
+    consistent so; with update-time jitter, twice the smallest ε (frames) that makes them
+    consistent (the pairs' jitter differences exceed what the extreme instants show); 0 when
+    even :data:`MAX_JITTER_FRAMES` does not (the scatter then measures the error)."""
+    if c.size < 4:
+        return 0.0
+    idx = np.concatenate((np.arange(min(m, c.size)), np.arange(max(0, c.size - m), c.size),
+                          np.linspace(0, c.size - 1, min(c.size, 2 * m)).round()))
+    sub = c[np.unique(idx.astype(np.int64))]
+    k = np.round((sub - c[0]) / period)
+    dk = k[:, None] - k[None, :]
+    dc = sub[:, None] - sub[None, :]
+    ok = dk > 0
+    if not ok.any():
+        return 0.0
+    dk, dc = dk[ok], dc[ok]
+
+    def bounds(eps: float) -> tuple[float, float]:
+        return float(np.max((dc - 1.0 - eps) / dk)), float(np.min((dc + 1.0 + eps) / dk))
+
+    lo, hi = bounds(0.0)
+    if hi < lo:
+        e_lo, e_hi = 0.0, MAX_JITTER_FRAMES
+        if np.subtract(*bounds(e_hi)) > 0.0:
+            return 0.0
+        for _ in range(24):  # the smallest consistent allowance, to 1e-7 frame
+            mid = 0.5 * (e_lo + e_hi)
+            e_lo, e_hi = (e_lo, mid) if np.subtract(*bounds(mid)) > 0.0 else (mid, e_hi)
+        lo, hi = bounds(min(JITTER_FACTOR * e_hi, MAX_JITTER_FRAMES))
+    if hi <= lo:
+        return abs(0.5 * (lo + hi) - period)
+    a, b = lo - period, hi - period
+    return math.sqrt((b**3 - a**3) / (3.0 * (b - a)))
 
 
 def estimate_update_rate(
@@ -113,6 +166,7 @@ def estimate_update_rate(
         if span >= c[-1]:
             break
         span *= 4.0
+    stderr = max(stderr, _feasible_rms(c[keep], period))
     coh = float(_rayleigh(c[keep], np.array([period]))[0])
     n_out = int((~keep).sum())
     rate = frame_rate_hz / period if frame_rate_hz else None
