@@ -1,13 +1,13 @@
 """Batch analysis of run files: raw bytes -> decoded samples -> analysis -> RunReport.
 
 The report never trusts the stored samples: every run's raw stream bytes are decoded again
-(:mod:`benchctl.report.compute.decode`), compared with the stored samples (the result is stated in
-``RunReport.raw_check``) and the *decoded* samples are analysed
+(:mod:`benchctl.report.compute.decode`), compared with the stored samples (the result is stated
+in ``RunReport.raw_check``) and the *decoded* samples are analysed
 (:mod:`benchctl.report.compute.analyse`).
 
-Runs are analysed in parallel by :func:`benchctl.report.compute.pool.worker_pool` (``jobs`` forked
-workers, default ``os.cpu_count()``, never outliving the report); each worker returns a small,
-picklable :class:`benchctl.report.model.RunReport` (plot arrays already reduced). With
+Runs are analysed in parallel by :func:`benchctl.report.compute.pool.worker_pool` (``jobs``
+forked workers, default ``os.cpu_count()``, never outliving the report); each worker returns a
+small, picklable :class:`benchctl.report.model.RunReport` (plot arrays already reduced). With
 ``jobs == 1`` or a single run, the work runs in this process (no pickling, no extra copy of the
 interpreter).
 """
@@ -194,21 +194,13 @@ def analyse_files(paths: Sequence[Path], jobs: int | None = None,
     # the scipy import time (the renderer's module is imported already: ``render`` is in it).
     import benchctl.report.compute.analyse  # noqa: F401
 
+    argsets = [(a, settings_override, render) for a in args]
+    finished = [0]
+
+    def done(_i: int, _report: RunReport) -> None:
+        finished[0] += 1
+        if progress is not None:
+            progress(finished[0], len(args))
+
     with pool.worker_pool(min(jobs, len(args))) as workers:
-        if progress is None:
-            return pool.starmap(workers, analyse_file,
-                                [(a, settings_override, render) for a in args])
-        pending = [workers.apply_async(analyse_file, (a, settings_override, render))
-                   for a in args]
-        results: list[RunReport | None] = [None] * len(args)
-        left = set(range(len(args)))
-        while left:  # poll, so signal handlers run and progress follows completion order
-            for i in sorted(left):
-                if pending[i].ready():
-                    results[i] = pending[i].get()
-                    left.discard(i)
-                    progress(len(args) - len(left), len(args))
-            if left:
-                pool.check_interrupted()
-                pending[min(left)].wait(pool.POLL_S)
-        return [r for r in results if r is not None]
+        return workers.map(analyse_file, argsets, done)

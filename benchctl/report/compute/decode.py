@@ -108,15 +108,14 @@ def _decode_split(path: str, n_raw: int, frame_format: str) -> _Segment | None:
     """
     nb = frame_bytes(frame_format)
     split = (n_raw // 2) // nb * nb
-    with pool.worker_pool(1) as worker:  # leaving it ends the worker (also on a signal)
-        future = worker.apply_async(_decode_range,
-                                    (path, split, n_raw, split // nb, frame_format))
+    with pool.worker_pool(1) as worker:  # leaving it kills the worker (also on a signal)
+        task = worker.start(_decode_range, (path, split, n_raw, split // nb, frame_format))
         first = _decode_range(path, 0, split, 0, frame_format)
         clean = (first.frames * nb == split and first.sync_losses == 0
                  and first.first_lock_offset == 0 and first.lost_frames == 0)
         if not clean:
             return None
-        second = pool.wait(future)
+        second = worker.result(task)
     if second.first_lock_offset != 0 or second.discarded_bytes:
         return None
     samples = np.concatenate((first.samples, second.samples))
