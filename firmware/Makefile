@@ -105,11 +105,24 @@ flash-openocd: fw
 	  -c "program $(FW_ELF) verify reset exit"
 
 # ---- python-driven sessions (pytest; they skip when a tool is missing) --------------------
+# The project's interpreter: the virtual environment the top-level `make venv` creates (the
+# system python3 has neither pytest nor benchctl). PROJECT_PYTHON=... to use another one.
+PROJECT_PYTHON ?= $(abspath ../.venv/bin/python)
+PYTEST_ARGS ?=
+define need_python
+	@test -x "$(PROJECT_PYTHON)" || { echo "firmware: no $(PROJECT_PYTHON): run 'make venv' in the repository \
+root first, or set PROJECT_PYTHON=/path/to/python" >&2; exit 2; }
+endef
+
 qemu-test: fw-qemu
-	cd .. && python3 -m pytest -q tests/test_firmware_qemu.py tests/test_firmware_vectors.py -k "qemu"
+	$(need_python)
+	cd .. && "$(PROJECT_PYTHON)" -m pytest -q tests/test_firmware_qemu.py tests/test_firmware_vectors.py \
+	  -k "qemu" $(PYTEST_ARGS)
 
 sil-test: sil
-	cd .. && python3 -m pytest -q tests/test_firmware_sil.py tests/test_firmware_vectors.py -k "sil"
+	$(need_python)
+	cd .. && "$(PROJECT_PYTHON)" -m pytest -q tests/test_firmware_sil.py tests/test_firmware_vectors.py \
+	  -k "sil" $(PYTEST_ARGS)
 
 clean:
 	rm -rf $(BUILD)

@@ -71,8 +71,8 @@ MUTANTS = [
     (
         "mid-stream check of DEVID only",
         "core/fw.c",
-        "    return sensor_config_ok(fw);\n}\n\nstatic void stream_settle",
-        "    return 1;\n}\n\nstatic void stream_settle",
+        "    return sensor_config_ok(fw);\n}\n\nstatic void stream_start",
+        "    return 1;\n}\n\nstatic void stream_start",
         "sensor_reinit",
     ),
     (

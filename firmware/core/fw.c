@@ -472,6 +472,7 @@ static int cmd_stream(fw_t *fw, const tok_t *a)
     fw->stop_req = 0;
     fw->stream_error = 0;
     fw->t0 = fw->t_next = 0;
+    fw->t_check = now(fw); /* the sensor was just checked */
     fw->state = FW_STREAM_SETTLE;
     /* The first sample after Measure is discarded: the stream starts with the second one.
      * Sample k arrives 1.1 ms + (k+1) periods P after Measure; the sensor clock is assumed
@@ -607,6 +608,10 @@ static int execute(fw_t *fw, const tok_t *t, int n)
 static void line_idle(fw_t *fw, fw_line_event_t ev)
 {
     fw->tx_dead = 0; /* each reply line tries the transmitter afresh */
+    if (ev == FW_LINE_LOST) {
+        reply_err(fw, 106, "line lost bytes (receive overrun)");
+        return;
+    }
     if (ev == FW_LINE_TOO_LONG) {
         reply_err(fw, 103, "line too long (max 64)");
         return;
@@ -640,6 +645,8 @@ static void line_streaming(fw_t *fw, fw_line_event_t ev)
     }
     fw->ignored++;
 }
+
+void fw_rx_lost(fw_t *fw) { fw_line_mark_lost(&fw->line); }
 
 void fw_rx_byte(fw_t *fw, uint8_t b)
 {
@@ -701,14 +708,6 @@ static int stream_tx_wait(fw_t *fw)
     return 0;
 }
 
-static void stream_start(fw_t *fw)
-{
-    read_sample(fw);
-    stream_tx_wait(fw);
-    fw->t0 = fw->t_next = now(fw);
-    fw->state = FW_STREAM_RUN;
-}
-
 /** The mid-stream check: DEVID and the three configuration registers. 0 on any difference. */
 static int stream_sensor_check(fw_t *fw)
 {
@@ -718,6 +717,36 @@ static int stream_sensor_check(fw_t *fw)
         return 0;
     }
     return sensor_config_ok(fw);
+}
+
+static void stream_start(fw_t *fw)
+{
+    /* the settling may have lasted long (21 s at 0.10 Hz): the sensor is checked again before
+     * the first sample, so the first frame is as fresh from a check as every later one */
+    if (!stream_sensor_check(fw)) {
+        fw->stream_error = 1;
+        fw->t0 = fw->t_next = now(fw);
+        fw->state = FW_STREAM_RUN;
+        return;
+    }
+    fw->t_check = now(fw);
+    read_sample(fw);
+    stream_tx_wait(fw);
+    fw->t0 = fw->t_next = fw->t_slot = now(fw);
+    fw->state = FW_STREAM_RUN;
+}
+
+/** Whether this frame slot runs the mid-stream check: when waiting one more slot (as long as
+ *  the last one) would leave more than FW_SENSOR_CHECK_US since the previous check. */
+static int check_due(fw_t *fw)
+{
+    uint64_t t = now(fw);
+    uint64_t slot = t - fw->t_slot;
+    fw->t_slot = t;
+    uint64_t limit = (uint64_t)FW_SENSOR_CHECK_US * fw->port->tick_hz / 1000000u;
+    if (t - fw->t_check + slot < limit) return 0;
+    fw->t_check = t;
+    return 1;
 }
 
 static void stream_settle(fw_t *fw)
@@ -772,9 +801,8 @@ static void stream_frame(fw_t *fw)
     fw->stream_sent++;
     fw->frames_total++;
     if (!fw->stream_n || fw->stream_sent < fw->stream_n) {
-        /* the next sample's SPI read overlaps the last byte on the wire */
-        if (fw->stream_sent % FW_DEVID_CHECK_FRAMES == 0 && !stream_sensor_check(fw))
-            fw->stream_error = 1;
+        /* the next sample's SPI read overlaps the last byte(s) on the wire */
+        if (check_due(fw) && !stream_sensor_check(fw)) fw->stream_error = 1;
         if (!fw->stream_error) read_sample(fw);
     }
     if (!stream_tx_wait(fw)) return;

@@ -14,9 +14,12 @@
 #define FW_BUILD "unknown"
 #endif
 
-/** Every this many frames into a stream the firmware re-reads DEVID and reads back BW_RATE,
- *  POWER_CTL and DATA_FORMAT (mid-stream check); a difference ends it with STATUS=ERROR. */
-#define FW_DEVID_CHECK_FRAMES 4096u
+/** During a stream the firmware re-reads DEVID and reads back BW_RATE, POWER_CTL and
+ *  DATA_FORMAT (the mid-stream check; a difference ends the stream with STATUS=ERROR) in the
+ *  frame slot after which one more slot would leave more than this many microseconds since the
+ *  previous check (or since STREAM's own check): a sensor reset mid-stream is seen within
+ *  this time (plus the check's own SPI time), whatever the frame rate. */
+#define FW_SENSOR_CHECK_US 40000u
 
 /** Bits of BW_RATE / POWER_CTL / DATA_FORMAT the read-back compares (the rest are reserved). */
 #define FW_BW_RATE_MASK 0x1Fu
@@ -81,6 +84,8 @@ typedef struct {
     uint64_t measure_tick;  /**< when the sensor last entered Measure */
     uint64_t t0;
     uint64_t t_next;
+    uint64_t t_check;       /**< when the sensor was last checked (STREAM, then mid-stream) */
+    uint64_t t_slot;        /**< start of the last frame slot (after its previous frame) */
     uint8_t sample[2];
     uint8_t frame[5];       /**< the next frame, encoded right after its sample is read */
     uint8_t frame_len;      /**< its length: 3 (PAPER) or 5 (CHECKED) */
@@ -104,6 +109,9 @@ typedef struct {
 void fw_init(fw_t *fw, const fw_port_t *port, adxl_bus_t bus);
 /** Feed one received byte (from the main loop, not from an interrupt). */
 void fw_rx_byte(fw_t *fw, uint8_t b);
+/** Bytes were lost right before the next byte fed (a USART overrun, a full receive ring): the
+ *  line it belongs to is answered ERR 106 instead of executed (from the main loop). */
+void fw_rx_lost(fw_t *fw);
 /** Run the scheduler once: one stream frame, settle polling, baud-switch timeout. */
 void fw_step(fw_t *fw);
 /** 1 while a stream is running (settling or sending frames). */

@@ -1,4 +1,5 @@
-/* Line assembler (see fw_line.h). A line both too long and poisoned reports TOO_LONG. */
+/* Line assembler (see fw_line.h). A line both too long and poisoned reports TOO_LONG; a line
+ * that lost bytes reports LOST before either. */
 #include "fw_line.h"
 
 void fw_line_reset(fw_line_t *l)
@@ -6,8 +7,15 @@ void fw_line_reset(fw_line_t *l)
     l->len = 0;
     l->overflow = 0;
     l->bad = 0;
+    l->lost = 0;
     l->done = 0;
     l->buf[0] = '\0';
+}
+
+void fw_line_mark_lost(fw_line_t *l)
+{
+    if (l->done) fw_line_reset(l);
+    l->lost = 1;
 }
 
 fw_line_event_t fw_line_feed(fw_line_t *l, uint8_t b)
@@ -17,6 +25,7 @@ fw_line_event_t fw_line_feed(fw_line_t *l, uint8_t b)
     if (b == '\n') {
         l->buf[l->len] = '\0';
         l->done = 1;
+        if (l->lost) return FW_LINE_LOST;
         if (l->overflow) return FW_LINE_TOO_LONG;
         if (l->bad) return FW_LINE_BAD_CHAR;
         return FW_LINE_READY;

@@ -2,6 +2,7 @@
  * the protocol on a pseudo-terminal (software in the loop).
  *
  *   benchctl-sil [--link PATH] [--seed N] [--odr-factor F] [--no-sensor] [--fast]
+ *                [--mcu-ppm PPM] [--hsi]
  *
  * Time base: a virtual MCU clock (vboard.h). While the firmware is idle it follows host time,
  * so the 2 s baud-switch fallback happens in real time. While streaming, each byte and SPI
@@ -9,7 +10,10 @@
  * under TC pacing, SPI 8 bits per byte at the SPI clock + 1 us chip-select gap), so the END
  * line's FRAMES/TICKS matches benchctl.timing.frame_period_s for the SIL's profile. By default
  * frames are also paced in real time (the virtual clock never leads host time by more than
- * 2 ms); --fast sends them as fast as the reader takes them (TICKS are unchanged). */
+ * 2 ms); --fast sends them as fast as the reader takes them (TICKS are unchanged).
+ * --mcu-ppm PPM: the MCU's clock runs PPM parts per million fast against host time (a crystal
+ * or HSI error: baud, SPI and TICKS all follow it; the fake sensor keeps host time).
+ * --hsi: the MCU reports CLK=HSI and runs USART1/SPI1 from 8 MHz (the HSI fallback). */
 #define _DEFAULT_SOURCE
 #include <errno.h>
 #include <fcntl.h>
@@ -73,7 +77,13 @@ static uint64_t host_ps(void)
 static void usage(void)
 {
     fprintf(stderr, "usage: benchctl-sil [--link PATH] [--seed N] [--odr-factor F] "
-                    "[--no-sensor] [--fast]\n");
+                    "[--no-sensor] [--fast] [--mcu-ppm PPM] [--hsi]\n");
+}
+
+/* MCU time (ps) after t ps of host time with the MCU clock ppm fast */
+static uint64_t mcu_time(uint64_t t, long ppm)
+{
+    return (uint64_t)((unsigned __int128)t * (uint64_t)(1000000 + ppm) / 1000000u);
 }
 
 int main(int argc, char **argv)
@@ -81,13 +91,16 @@ int main(int argc, char **argv)
     const char *link_path = NULL;
     uint32_t seed = 1;
     double factor = 0.972;
-    int no_sensor = 0, fast = 0;
+    int no_sensor = 0, fast = 0, hsi = 0;
+    long ppm = 0;
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--link") && i + 1 < argc) link_path = argv[++i];
         else if (!strcmp(argv[i], "--seed") && i + 1 < argc) seed = (uint32_t)strtoul(argv[++i], 0, 0);
         else if (!strcmp(argv[i], "--odr-factor") && i + 1 < argc) factor = atof(argv[++i]);
         else if (!strcmp(argv[i], "--no-sensor")) no_sensor = 1;
         else if (!strcmp(argv[i], "--fast")) fast = 1;
+        else if (!strcmp(argv[i], "--hsi")) hsi = 1;
+        else if (!strcmp(argv[i], "--mcu-ppm") && i + 1 < argc) ppm = strtol(argv[++i], 0, 10);
         else {
             usage();
             return 2;
@@ -95,6 +108,10 @@ int main(int argc, char **argv)
     }
     if (!(factor > 0.5 && factor < 1.5)) {
         fprintf(stderr, "benchctl-sil: --odr-factor %g outside 0.5..1.5\n", factor);
+        return 2;
+    }
+    if (ppm < -100000 || ppm > 100000) {
+        fprintf(stderr, "benchctl-sil: --mcu-ppm %ld outside -100000..100000\n", ppm);
         return 2;
     }
 
@@ -127,6 +144,8 @@ int main(int argc, char **argv)
     vboard_init(&vb, "host-sil", seed, sink, NULL);
     vb.sensor.clock_factor_ppm = (uint32_t)(factor * 1e6 + 0.5);
     vb.sensor.present = !no_sensor;
+    vb.mcu_ppm = (int32_t)ppm;
+    vboard_use_hsi(&vb, hsi);
     vboard_boot(&vb);
 
     printf("benchctl-sil: %s%s%s\n", name, link_path ? " -> " : "", link_path ? link_path : "");
@@ -136,7 +155,7 @@ int main(int argc, char **argv)
     uint64_t offset = 0; /* virtual = host + offset while idle */
     unsigned char inbuf[4096];
     while (!stop_flag) {
-        uint64_t host = host_ps() - t_start;
+        uint64_t host = mcu_time(host_ps() - t_start, ppm); /* host time on the MCU's clock */
         if (!fw_streaming(&vb.fw)) {
             if (vb.now_ps > host + offset) offset = vb.now_ps - host;
             vboard_idle_until(&vb, host + offset);
@@ -161,7 +180,7 @@ int main(int argc, char **argv)
         struct pollfd pfd = {master, POLLIN | (out_len ? POLLOUT : 0), 0};
         int timeout_ms = 10;
         if (fw_streaming(&vb.fw) && out_len < OUT_PAUSE) {
-            uint64_t h = host_ps() - t_start + offset;
+            uint64_t h = mcu_time(host_ps() - t_start, ppm) + offset;
             timeout_ms = (fast || vb.now_ps <= h + LEAD_PS) ? 0 : 1;
         }
         poll(&pfd, 1, timeout_ms);

@@ -39,7 +39,7 @@ static int vb_set_brr(void *ctx, uint32_t brr)
     vboard_t *vb = (vboard_t *)ctx;
     if (vb->now_ps < vb->uart.line_end_ps) vb->brr_while_busy++; /* would garble that byte */
     vb->brr = brr;
-    uart_model_set_brr(&vb->uart, brr, VBOARD_CLK_HZ);
+    uart_model_set_brr(&vb->uart, brr, vb->clk_hz);
     return 1;
 }
 
@@ -67,7 +67,14 @@ static uint64_t vb_ticks(void *ctx)
                            (uint32_t)(us % 1000u));
 }
 
-static uint64_t vb_now_ns(void *ctx) { return ((vboard_t *)ctx)->now_ps / 1000u; }
+/* the sensor's own clock: true time, i.e. MCU time without the MCU clock's error */
+static uint64_t vb_now_ns(void *ctx)
+{
+    const vboard_t *vb = (const vboard_t *)ctx;
+    if (!vb->mcu_ppm) return vb->now_ps / 1000u;
+    unsigned __int128 ps = (unsigned __int128)vb->now_ps * 1000000u;
+    return (uint64_t)(ps / (uint64_t)(1000000 + (int64_t)vb->mcu_ppm) / 1000u);
+}
 
 static int vb_spi_xfer(void *ctx, const uint8_t *tx, uint8_t *rx, uint32_t n)
 {
@@ -78,7 +85,7 @@ static int vb_spi_xfer(void *ctx, const uint8_t *tx, uint8_t *rx, uint32_t n)
         return 0;
     }
     /* each data byte is latched at the end of its transaction */
-    vb->now_ps += (uint64_t)n * 8u * vb->spi_div * 1000000000000ULL / VBOARD_CLK_HZ + vb->cs_gap_ps;
+    vb->now_ps += (uint64_t)n * 8u * vb->spi_div * 1000000000000ULL / vb->clk_hz + vb->cs_gap_ps;
     fake_adxl_xfer(&vb->sensor, tx, rx, n);
     return 1;
 }
@@ -87,6 +94,8 @@ void vboard_init(vboard_t *vb, const char *board, uint32_t seed,
                  void (*sink)(void *ctx, uint8_t b), void *sink_ctx)
 {
     vb->now_ps = 0;
+    vb->clk_hz = VBOARD_CLK_HZ;
+    vb->mcu_ppm = 0;
     vb->brr = 625;
     vb->spi_div = 32;
     vb->cs_gap_ps = 1000000u;
@@ -97,7 +106,7 @@ void vboard_init(vboard_t *vb, const char *board, uint32_t seed,
     vb->spi_delay = vb->spi_fail = vb->tx_delay = vb->tx_fail = vb->spi_div_fail = 0;
     vb->brr_while_busy = 0;
     vb->spi_xfers = 0;
-    uart_model_init(&vb->uart, vb->brr, VBOARD_CLK_HZ);
+    uart_model_init(&vb->uart, vb->brr, vb->clk_hz);
     fake_adxl_init(&vb->sensor, vb_now_ns, vb, seed);
     vb->port.ctx = vb;
     vb->port.put = vb_put;
@@ -114,6 +123,14 @@ void vboard_init(vboard_t *vb, const char *board, uint32_t seed,
     vb->port.reset_cause = "POR";
 }
 
+void vboard_use_hsi(vboard_t *vb, int hsi)
+{
+    vb->clk_hz = hsi ? 8000000u : VBOARD_CLK_HZ;
+    vb->port.usart_clk_hz = vb->port.spi_clk_hz = vb->clk_hz;
+    vb->port.clock = hsi ? "HSI" : "HSE";
+    uart_model_set_brr(&vb->uart, vb->brr, vb->clk_hz);
+}
+
 void vboard_boot(vboard_t *vb)
 {
     adxl_bus_t bus = {vb_spi_xfer, vb};
@@ -125,21 +142,23 @@ void vboard_idle_until(vboard_t *vb, uint64_t t_ps)
     if (t_ps > vb->now_ps) vb->now_ps = t_ps;
 }
 
-uint32_t vboard_baud(const vboard_t *vb) { return fw_achieved_baud(vb->brr, VBOARD_CLK_HZ); }
+uint32_t vboard_baud(const vboard_t *vb) { return fw_achieved_baud(vb->brr, vb->clk_hz); }
 
 void vboard_poll(vboard_t *vb)
 {
     int b;
-    while ((b = ring_get(&vb->rx)) >= 0) fw_rx_byte(&vb->fw, (uint8_t)b);
+    while ((b = ring_get(&vb->rx)) >= 0) {
+        if (b & RING_LOST) fw_rx_lost(&vb->fw);
+        fw_rx_byte(&vb->fw, (uint8_t)b);
+    }
 }
 
 void vboard_rx(vboard_t *vb, const uint8_t *data, size_t n)
 {
     for (size_t i = 0; i < n; i++) {
-        if (!ring_put(&vb->rx, data[i])) { /* full: the main loop catches up first */
-            vb->rx.overflows--;
-            vboard_poll(vb);
-            ring_put(&vb->rx, data[i]);
-        }
+        if (ring_full(&vb->rx)) vboard_poll(vb); /* full: the main loop catches up first */
+        ring_put(&vb->rx, data[i]);
     }
 }
+
+void vboard_rx_overrun(vboard_t *vb) { ring_note_loss(&vb->rx); }

@@ -21,7 +21,9 @@
 #define VBOARD_TX_TIMEOUT_PS 20000000000ULL
 
 typedef struct {
-    uint64_t now_ps;
+    uint64_t now_ps;        /**< the MCU's clock (its ticks, baud and SPI follow it) */
+    uint32_t clk_hz;        /**< USART1/SPI1 kernel clock: VBOARD_CLK_HZ, 8 MHz on the HSI */
+    int32_t mcu_ppm;        /**< MCU clock error: it runs this much fast against true time */
     uart_model_t uart;
     uint32_t brr;
     uint32_t spi_div;
@@ -44,9 +46,12 @@ typedef struct {
     uint32_t spi_xfers;      /**< SPI transactions attempted */
 } vboard_t;
 
-/** Set up the board (clock 0, fake sensor present at 0.972); vb->sensor may be adjusted next. */
+/** Set up the board (clock 0, fake sensor present at 0.972); vb->sensor may be adjusted next.
+ *  The fake sensor keeps true time: the MCU's clock divided by (1 + mcu_ppm / 10^6). */
 void vboard_init(vboard_t *vb, const char *board, uint32_t seed,
                  void (*sink)(void *ctx, uint8_t b), void *sink_ctx);
+/** Before vboard_boot: the MCU on its HSI (CLK=HSI, 8 MHz kernel clocks) or the HSE. */
+void vboard_use_hsi(vboard_t *vb, int hsi);
 /** Power the firmware up (fw_init: defaults, 115200, sensor probed and configured). */
 void vboard_boot(vboard_t *vb);
 /** Let idle time pass: the clock moves to t (never backwards). */
@@ -56,7 +61,11 @@ uint32_t vboard_baud(const vboard_t *vb);
 /** Bytes arriving from the host: into the ring (fed to the core by vboard_poll, and by this
  *  call itself whenever the ring is full), like the board's receive interrupt. */
 void vboard_rx(vboard_t *vb, const uint8_t *data, size_t n);
-/** The main loop's drain: feed every byte in the ring to fw_rx_byte. */
+/** A receive overrun, as the board's interrupt reports it: bytes between the last one received
+ *  and the next were lost (the next byte carries the ring's loss mark). */
+void vboard_rx_overrun(vboard_t *vb);
+/** The main loop's drain: feed every byte in the ring to fw_rx_byte (fw_rx_lost first for a
+ *  byte carrying the loss mark). */
 void vboard_poll(vboard_t *vb);
 
 #endif

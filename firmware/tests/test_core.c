@@ -209,6 +209,22 @@ static void test_line(void)
     CHECK_STR(l.buf, "x");
     CHECK_EQ(fw_line_feed(&l, '\n'), FW_LINE_READY);
     CHECK_EQ(l.len, 0);
+    /* bytes lost before a byte: its line is LOST (before TOO_LONG and BAD_CHAR); the next
+     * line is clean again */
+    fw_line_feed(&l, 'A');
+    fw_line_mark_lost(&l);
+    fw_line_feed(&l, 'B');
+    fw_line_feed(&l, 0x01);
+    CHECK_EQ(fw_line_feed(&l, '\n'), FW_LINE_LOST);
+    for (int i = 0; i < 70; i++) fw_line_feed(&l, 'y');
+    fw_line_mark_lost(&l);
+    CHECK_EQ(fw_line_feed(&l, '\n'), FW_LINE_LOST); /* a lost LF may have joined two lines */
+    fw_line_feed(&l, 'z');
+    CHECK_EQ(fw_line_feed(&l, '\n'), FW_LINE_READY);
+    CHECK_STR(l.buf, "z");
+    fw_line_mark_lost(&l); /* right after a completed line: the next line is the lost one */
+    fw_line_feed(&l, 'w');
+    CHECK_EQ(fw_line_feed(&l, '\n'), FW_LINE_LOST);
 }
 
 static void test_ring(void)
@@ -223,11 +239,31 @@ static void test_ring(void)
     for (unsigned i = 0; i < RING_SIZE; i++) ok &= ring_get(&r) == (int)(i & 0xFF);
     CHECK(ok);
     CHECK_EQ(ring_get(&r), -1);
-    for (unsigned i = 0; i < 70000; i++) { /* index wrap-around */
+    /* the byte dropped by the full ring marks the next one stored: bytes were lost before it */
+    CHECK(ring_put(&r, 'A'));
+    CHECK_EQ(ring_get(&r), 'A' | RING_LOST);
+    CHECK(ring_put(&r, 'B'));
+    CHECK_EQ(ring_get(&r), 'B');
+    for (unsigned i = 0; i < 70000; i++) { /* index wrap-around, marks on every 7th byte */
+        if (i % 7 == 3) ring_note_loss(&r);
         ring_put(&r, (uint8_t)i);
-        ok &= ring_get(&r) == (int)(i & 0xFF);
+        ok &= ring_get(&r) == (int)((i & 0xFF) | (i % 7 == 3 ? RING_LOST : 0));
     }
     CHECK(ok);
+    /* a flush discards a loss not yet attached to a byte along with the bytes */
+    ring_put(&r, 'C');
+    ring_note_loss(&r);
+    ring_flush(&r);
+    CHECK(ring_put(&r, 'D'));
+    CHECK_EQ(ring_get(&r), 'D');
+    /* a loss with bytes still queued marks the next byte only */
+    ring_put(&r, 'E');
+    ring_note_loss(&r);
+    ring_put(&r, 'F');
+    ring_put(&r, 'G');
+    CHECK_EQ(ring_get(&r), 'E');
+    CHECK_EQ(ring_get(&r), 'F' | RING_LOST);
+    CHECK_EQ(ring_get(&r), 'G');
 }
 
 static void test_uart_model(void)
@@ -703,16 +739,18 @@ static void test_stop_busy_missing(void)
     CHECK_STR(tb_cmd(tb, "PING"), "OK PONG\r\n");
     free(tb);
 
-    /* sensor lost mid-stream: STATUS=ERROR at the next DEVID check */
+    /* sensor lost mid-stream: STATUS=ERROR at the next DEVID check, at most
+     * FW_SENSOR_CHECK_US later (115200 baud, TC: 289.0625 us per frame) */
     tb = tb_new();
     tb->n = 0;
     tb_send(tb, "STREAM 0\n", 9);
-    for (int i = 0; i < 100; i++) fw_step(&tb->vb.fw);
+    for (int i = 0; i < 100000 && tb->vb.fw.stream_sent < 10; i++) fw_step(&tb->vb.fw);
+    uint32_t sent = tb->vb.fw.stream_sent;
     tb->vb.sensor.present = 0;
     tb_run_for(tb, 100000);
     tb->out[tb->n] = 0;
     off = count_frames(tb, 13, &frames);
-    CHECK_EQ(frames, FW_DEVID_CHECK_FRAMES);
+    CHECK(frames > sent && frames <= sent + FW_SENSOR_CHECK_US / 289 + 1);
     CHECK(strstr((const char *)tb->out + off, "STATUS=ERROR\r\n"));
     free(tb);
 }
@@ -869,12 +907,13 @@ static void test_sensor_reinit(void)
     tb = tb_new();
     tb->n = 0;
     tb_send(tb, "STREAM 0\n", 9);
-    for (int i = 0; i < 100; i++) fw_step(&tb->vb.fw);
+    for (int i = 0; i < 100000 && tb->vb.fw.stream_sent < 10; i++) fw_step(&tb->vb.fw);
+    uint32_t sent = tb->vb.fw.stream_sent;
     fake_adxl_power_on(&tb->vb.sensor);
     tb_run_for(tb, 100000);
     tb->out[tb->n] = 0;
     off = count_frames(tb, 13, &frames);
-    CHECK_EQ(frames, FW_DEVID_CHECK_FRAMES);
+    CHECK(frames > sent && frames <= sent + FW_SENSOR_CHECK_US / 289 + 1);
     CHECK(strstr((const char *)tb->out + off, "STATUS=ERROR\r\n"));
     CHECK(strstr(tb_cmd(tb, "STAT?"), " REINIT=0 ")); /* never re-initialised mid-stream */
     tb_cmd(tb, "STREAM 5");
@@ -892,7 +931,7 @@ static void test_sensor_reinit(void)
     tb_run(tb);
     tb->out[tb->n] = 0;
     off = count_frames(tb, 16, &frames);
-    CHECK_EQ(frames, 4200); /* past the check at 4096 */
+    CHECK_EQ(frames, 4200); /* past ~30 mid-stream checks (one every 40 ms, 289 us a frame) */
     CHECK(strstr((const char *)tb->out + off, "STATUS=DONE\r\n"));
     CHECK_STR(tb_cmd(tb, "REG? 0x2C"), "OK 0x0F\r\n");
     CHECK(strstr(tb_cmd(tb, "STAT?"), " REINIT=0 "));
@@ -1252,6 +1291,225 @@ typedef struct {
     void (*fn)(void);
 } test_t;
 
+/** Whether the output (binary frames included) contains text. */
+static int out_has(const tb_t *tb, const char *text)
+{
+    size_t n = strlen(text);
+    for (size_t i = 0; i + n <= tb->n; i++)
+        if (memcmp(tb->out + i, text, n) == 0) return 1;
+    return 0;
+}
+
+/* ---- receive overrun: a line that lost bytes is rejected, never run changed ------------- */
+
+static void test_rx_overrun(void)
+{
+    /* "BAUD 115200" with its '1' lost in an overrun must not become BAUD 15200 */
+    tb_t *tb = tb_new();
+    tb_rx(tb, "BAUD ");
+    vboard_rx_overrun(&tb->vb);
+    CHECK_STR(tb_rx_poll(tb, "15200\n"), "ERR 106 line lost bytes (receive overrun)\r\n");
+    CHECK_EQ(tb->vb.brr, 0x0271);
+    CHECK_STR(tb_rx_poll(tb, "PING\n"), "OK PONG\r\n"); /* the next line is clean */
+    /* a lost LF joins two lines: one ERR 106, neither command runs */
+    tb_rx(tb, "ODR 800");
+    vboard_rx_overrun(&tb->vb);
+    CHECK_STR(tb_rx_poll(tb, "ODR 25\n"), "ERR 106 line lost bytes (receive overrun)\r\n");
+    CHECK_STR(tb_cmd(tb, "ODR?"), "OK 100\r\n");
+    /* lost right before the LF: the line it ends is rejected */
+    tb_rx(tb, "RANGE 16");
+    vboard_rx_overrun(&tb->vb);
+    CHECK_STR(tb_rx_poll(tb, "\n"), "ERR 106 line lost bytes (receive overrun)\r\n");
+    CHECK_STR(tb_cmd(tb, "RANGE?"), "OK 2\r\n");
+    CHECK(strstr(tb_cmd(tb, "STAT?"), " CMDERR=3 "));
+    /* during a stream a lost line is not STOP: ignored and counted for ERR 104 */
+    tb->n = 0;
+    tb_rx(tb, "STREAM 0\n");
+    vboard_poll(&tb->vb);
+    for (int i = 0; i < 2000; i++) fw_step(&tb->vb.fw);
+    tb_rx(tb, "ST");
+    vboard_rx_overrun(&tb->vb);
+    tb_rx(tb, "OP\n");
+    vboard_poll(&tb->vb);
+    for (int i = 0; i < 200; i++) fw_step(&tb->vb.fw);
+    CHECK(fw_streaming(&tb->vb.fw));
+    tb_rx(tb, "STOP\n");
+    vboard_poll(&tb->vb);
+    tb_run(tb);
+    tb->out[tb->n] = 0;
+    CHECK(out_has(tb, "STATUS=STOPPED\r\nERR 104 busy: 1 command(s)"));
+    free(tb);
+}
+
+/* ---- the mid-stream sensor check: every register compared, the window bounded in time --- */
+
+/** Run a stream on tb until the check ends it (or max_steps); 1 when it ended STATUS=ERROR. */
+static int stream_ends_in_error(tb_t *tb, long max_steps)
+{
+    tb_run_for(tb, max_steps);
+    return out_has(tb, "STATUS=ERROR\r\n");
+}
+
+static void test_sensor_check_registers(void)
+{
+    /* each of the three read-back registers on its own, changed behind the firmware's back
+     * (the others intact): the mid-stream check ends the stream, and STREAM re-initialises */
+    static const struct {
+        uint8_t reg, value;
+    } pokes[] = {{0x2C, 0x0A}, {0x2C, 0x1F}, {0x2D, 0x00}, {0x2D, 0x28}, {0x31, 0x00}, {0x31, 0x0B}};
+    for (size_t i = 0; i < sizeof pokes / sizeof pokes[0]; i++) {
+        tb_t *tb = tb_new();
+        tb_cmd(tb, "ODR 3200");
+        tb_cmd(tb, "BAUD 921600");
+        tb_cmd(tb, "PING");
+        tb->n = 0;
+        tb_send(tb, "STREAM 0\n", 9);
+        for (int k = 0; k < 500; k++) fw_step(&tb->vb.fw);
+        tb->vb.sensor.reg[pokes[i].reg] = pokes[i].value;
+        CHECK(stream_ends_in_error(tb, 200000));
+        /* at STREAM: the same compare, answered by initialising again */
+        tb->vb.sensor.reg[pokes[i].reg] = pokes[i].value;
+        const char *out = tb_cmd(tb, "STREAM 3");
+        CHECK(strncmp(out, "OK STREAM 3\r\n", 13) == 0);
+        CHECK(strstr(tb_cmd(tb, "STAT?"), " REINIT=1 "));
+        free(tb);
+    }
+    /* reserved bits (outside the masks 0x1F, 0x3F, 0xEF) do not end a stream */
+    tb_t *tb = tb_new();
+    tb->n = 0;
+    tb_send(tb, "STREAM 400\n", 11);
+    for (int k = 0; k < 50; k++) fw_step(&tb->vb.fw);
+    tb->vb.sensor.reg[0x2C] |= 0x20;
+    tb->vb.sensor.reg[0x31] |= 0x10;
+    tb_run(tb);
+    CHECK(out_has(tb, "END FRAMES=400 "));
+    CHECK(out_has(tb, "STATUS=DONE\r\n"));
+    free(tb);
+}
+
+/** One trial: a brown-out t_reset_ps after the first frame of a stream of the given
+ *  configuration; returns the time from the reset until the firmware noticed it (the end of
+ *  the scheduler step in which the stream's error was set: an upper bound), ps, and the frames
+ *  sent in between. */
+static uint64_t reset_window(const char *const *cmds, uint64_t t_reset_ps, unsigned *bad)
+{
+    tb_t *tb = tb_new();
+    for (; *cmds; cmds++) tb_cmd(tb, *cmds);
+    tb->n = 0;
+    tb_send(tb, "STREAM 0\n", 9);
+    while (tb->vb.fw.state != FW_STREAM_RUN) fw_step(&tb->vb.fw); /* past the settling */
+    t_reset_ps += tb->vb.now_ps;
+    while (tb->vb.now_ps < t_reset_ps && fw_streaming(&tb->vb.fw)) fw_step(&tb->vb.fw);
+    uint32_t sent = tb->vb.fw.stream_sent;
+    uint64_t t0 = tb->vb.now_ps;
+    fake_adxl_power_on(&tb->vb.sensor);
+    for (long i = 0; i < 10000000L && !tb->vb.fw.stream_error; i++) fw_step(&tb->vb.fw);
+    uint64_t window = tb->vb.fw.stream_error ? tb->vb.now_ps - t0 : UINT64_MAX;
+    *bad = tb->vb.fw.stream_sent - sent;
+    tb_run(tb);
+    free(tb);
+    return window;
+}
+
+static void test_sensor_check_window(void)
+{
+    /* the slowest (1200 baud, checked frames: 46 ms a frame) to the fastest (921600 baud, 36 us,
+     * slow SPI so the check itself is exposed) frame rates, both pacings: a reset anywhere in
+     * two check intervals is seen within 50 ms, and the sweep reaches the worst case */
+    static const char *const slow[] = {"FRAME CHECKED", "BAUD 1200", "PING", "ODR 25", 0};
+    static const char *const paper[] = {"ODR 3200", 0};
+    static const char *const b2b[] = {"PACING B2B", "ODR 3200", "BAUD 230400", "PING", 0};
+    static const char *const fast[] = {"ODR 3200", "SPI 281250", "BAUD 921600", "PING", 0};
+    static const char *const *const configs[] = {slow, paper, b2b, fast};
+    static const uint64_t MS = 1000000000ULL;
+    for (size_t c = 0; c < sizeof configs / sizeof configs[0]; c++) {
+        uint64_t worst = 0, longest_ok = 1;
+        unsigned bad_max = 0;
+        for (int i = 0; i < 64; i++) {
+            unsigned bad;
+            uint64_t w = reset_window(configs[c], 10 * MS + (uint64_t)i * 80 * MS / 64, &bad);
+            if (getenv("WINDOW_DEBUG")) printf("c%zu i%d w %.3f ms bad %u\n", c, i, w / 1e9, bad);
+            if (w == UINT64_MAX) longest_ok = 0;
+            else if (w > worst) worst = w;
+            if (bad > bad_max) bad_max = bad;
+        }
+        CHECK(longest_ok);
+        if (worst > 50 * MS || worst < 25 * MS)
+            printf("  config %zu: worst window %.2f ms, %u frames\n", c, worst / 1e9, bad_max);
+        CHECK(worst <= 50 * MS);
+        CHECK(worst >= 25 * MS); /* the sweep found the slots just after a check */
+    }
+    /* a reset while the stream settles (21 s at 0.10 Hz): seen before the first frame */
+    tb_t *tb = tb_new();
+    tb_cmd(tb, "ODR 0.10");
+    tb->n = 0;
+    tb_send(tb, "STREAM 5\n", 9);
+    for (int i = 0; i < 50; i++) fw_step(&tb->vb.fw);
+    CHECK_EQ(tb->vb.fw.state, FW_STREAM_SETTLE);
+    fake_adxl_power_on(&tb->vb.sensor);
+    tb_run(tb);
+    CHECK(out_has(tb, "END FRAMES=0 TICKS=0 TICKHZ=1000000 STATUS=ERROR\r\n"));
+    free(tb);
+}
+
+/* ---- a sensor lost and back between commands, seen through *IDN? ----------------------- */
+
+static void test_idn_lost_and_back(void)
+{
+    tb_t *tb = tb_new(); /* present at power-up */
+    tb_cmd(tb, "ODR 800");
+    tb->vb.sensor.present = 0;
+    CHECK(strstr(tb_cmd(tb, "*IDN?"), "DEVID=0x00\r\n"));
+    CHECK(strstr(tb_cmd(tb, "STAT?"), " SENSOR=MISSING "));
+    tb->vb.sensor.present = 1;
+    fake_adxl_power_on(&tb->vb.sensor); /* back, in standby with its reset values */
+    CHECK(strstr(tb_cmd(tb, "*IDN?"), "DEVID=0xE6\r\n"));
+    CHECK(strstr(tb_cmd(tb, "STAT?"), " REINIT=1 "));
+    CHECK_STR(tb_cmd(tb, "REG? 0x2D"), "OK 0x08\r\n"); /* measuring again */
+    CHECK_STR(tb_cmd(tb, "REG? 0x2C"), "OK 0x0D\r\n"); /* the configured 800 Hz */
+    /* lost and back twice: counted each time */
+    tb->vb.sensor.present = 0;
+    tb_cmd(tb, "*IDN?");
+    tb->vb.sensor.present = 1;
+    fake_adxl_power_on(&tb->vb.sensor);
+    tb_cmd(tb, "*IDN?");
+    CHECK(strstr(tb_cmd(tb, "STAT?"), " REINIT=2 "));
+    free(tb);
+}
+
+/* ---- the baud fallback deadline past 2^32 microseconds (71.6 min of uptime) ------------- */
+
+static void test_baud_fallback_past_2p32_us(void)
+{
+    static const uint64_t S = 1000000000000ULL;
+    static const uint64_t US32 = 4294967296ULL * 1000000ULL; /* 2^32 us in ps */
+    tb_t *tb = tb_new();
+    vboard_idle_until(&tb->vb, US32 - S); /* switch 1 s before 2^32 us, confirm due after it */
+    CHECK_STR(tb_cmd(tb, "BAUD 57600"), "OK 57600 BRR=0x04E2\r\n");
+    vboard_idle_until(&tb->vb, tb->vb.now_ps + S / 2);
+    fw_step(&tb->vb.fw);
+    CHECK_EQ(tb->vb.brr, 0x04E2);
+    vboard_idle_until(&tb->vb, tb->vb.now_ps + 14 * S / 10); /* 1.9 s: still waiting */
+    fw_step(&tb->vb.fw);
+    CHECK_EQ(tb->vb.brr, 0x04E2);
+    CHECK_EQ(tb->vb.fw.baudfb, 0);
+    vboard_idle_until(&tb->vb, tb->vb.now_ps + 2 * S / 10); /* 2.1 s */
+    fw_step(&tb->vb.fw);
+    CHECK_EQ(tb->vb.brr, 0x0271);
+    CHECK_EQ(tb->vb.fw.baudfb, 1);
+    /* and a switch confirmed in time stays, across the same boundary */
+    tb_t *tc = tb_new();
+    vboard_idle_until(&tc->vb, US32 - S / 2);
+    CHECK_STR(tb_cmd(tc, "BAUD 57600"), "OK 57600 BRR=0x04E2\r\n");
+    vboard_idle_until(&tc->vb, tc->vb.now_ps + S);
+    CHECK_STR(tb_cmd(tc, "PING"), "OK PONG\r\n");
+    vboard_idle_until(&tc->vb, tc->vb.now_ps + 3 * S);
+    fw_step(&tc->vb.fw);
+    CHECK_EQ(tc->vb.brr, 0x04E2);
+    free(tc);
+    free(tb);
+}
+
 int main(int argc, char **argv)
 {
     static const test_t tests[] = {
@@ -1274,6 +1532,11 @@ int main(int argc, char **argv)
         {"timeouts", test_timeouts},
         {"longest_reply", test_longest_reply},
         {"garbage", test_garbage},
+        {"rx_overrun", test_rx_overrun},
+        {"sensor_check_registers", test_sensor_check_registers},
+        {"sensor_check_window", test_sensor_check_window},
+        {"idn_lost_and_back", test_idn_lost_and_back},
+        {"baud_fallback_past_2p32_us", test_baud_fallback_past_2p32_us},
     };
     /* test_core [NAME...]: only the tests whose name contains one of the arguments */
     for (size_t i = 0; i < sizeof tests / sizeof tests[0]; i++) {

@@ -183,7 +183,10 @@ void USART1_IRQHandler(void)
         uint8_t b = (uint8_t)USART1_DR; /* SR then DR read clears the error flags */
         /* a byte with a framing/noise/parity error poisons its line (ERR 101) */
         if (sr & (USART_SR_PE | USART_SR_FE | USART_SR_NE)) b = 0x00;
-        if (!ring_put(&board_rx, b)) board_fw.rxovf++;
+        if (!ring_put(&board_rx, b)) board_fw.rxovf++; /* the next byte carries the mark */
+        /* overrun: DR held this byte, the one(s) after it were lost in the shift register;
+         * the next byte's line is answered ERR 106 (never run with a changed argument) */
+        if (sr & USART_SR_ORE) ring_note_loss(&board_rx);
     }
 }
 

@@ -69,6 +69,7 @@ int main(void)
         int got = 0;
         while ((b = ring_get(&board_rx)) >= 0) {
             board_iwdg_refresh();
+            if (b & RING_LOST) fw_rx_lost(&board_fw); /* overrun or full ring before it */
             fw_rx_byte(&board_fw, (uint8_t)b);
             got = 1;
         }

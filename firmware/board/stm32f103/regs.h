@@ -5,7 +5,10 @@
 
 #include <stdint.h>
 
+/* the board's host test (tests/test_board.c) maps registers onto a model of its own */
+#ifndef REG32
 #define REG32(addr) (*(volatile uint32_t *)(addr))
+#endif
 
 /* RCC */
 #define RCC_BASE 0x40021000u
