@@ -5,8 +5,10 @@ of the same tree in different directories give byte-identical .elf and .bin file
 from __future__ import annotations
 
 import hashlib
+import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -63,3 +65,45 @@ def test_version_is_a_dependency_and_the_elf_is_reproducible(tmp_path: Path) -> 
     for suffix in (".elf", ".bin"):
         assert _digest((a / IMAGE).with_suffix(suffix)) == _digest((b / IMAGE).with_suffix(suffix))
     assert str(tmp_path).encode() not in (a / IMAGE).with_suffix(".elf").read_bytes()
+
+
+def _stub_python3(tmp_path: Path) -> dict[str, str]:
+    """An environment whose ``python3`` on PATH is a stub that fails (a system interpreter
+    without the project's packages)."""
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    stub = bin_dir / "python3"
+    stub.write_text("#!/bin/sh\necho 'system python3 called' >&2\nexit 97\n")
+    stub.chmod(0o755)
+    return {**os.environ, "PATH": f"{bin_dir}{os.pathsep}{os.environ['PATH']}"}
+
+
+@pytest.mark.parametrize(("target", "tools"), [("sil-test", ("make", "cc")),
+                                               ("qemu-test", ("make", "arm-none-eabi-gcc"))])
+def test_session_targets_use_the_project_interpreter(
+    tmp_path: Path, target: str, tools: tuple[str, ...]
+) -> None:
+    """``make -C firmware sil-test``/``qemu-test`` run pytest with the project's interpreter
+    (PROJECT_PYTHON, default ../.venv/bin/python), never the system ``python3`` (issue 23)."""
+    require(*tools)
+    env = _stub_python3(tmp_path)
+    proc = subprocess.run(
+        ["make", "-C", str(FIRMWARE), target, f"PROJECT_PYTHON={sys.executable}",
+         "PYTEST_ARGS=--collect-only -q -p no:cacheprovider"],
+        capture_output=True, text=True, timeout=300, env=env,
+    )
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out[-3000:]
+    assert "system python3 called" not in out
+    assert "tests collected" in out or "test_firmware_" in out, out[-2000:]
+
+
+def test_session_target_without_the_venv_says_what_to_do(tmp_path: Path) -> None:
+    require("make", "cc")
+    proc = subprocess.run(
+        ["make", "-C", str(FIRMWARE), "sil-test", f"PROJECT_PYTHON={tmp_path / 'no-venv'}"],
+        capture_output=True, text=True, timeout=300, env=_stub_python3(tmp_path),
+    )
+    assert proc.returncode != 0
+    assert "make venv" in proc.stderr and "PROJECT_PYTHON" in proc.stderr
+    assert "system python3 called" not in proc.stdout + proc.stderr
