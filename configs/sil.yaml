@@ -2,7 +2,8 @@
 # the PC against the fake ADXL346, speaking the protocol on a pty. Start it first:
 #   make -C firmware sil && firmware/build/host/benchctl-sil --link /tmp/benchctl-sil.tty &
 # The SIL's virtual MCU clock models the paper bench's timing (docs/firmware.md), so this
-# profile is the paper profile: END FRAMES/TICKS and the planner's predictions agree.
+# profile is the paper profile: END FRAMES/TICKS and the planner's predictions agree in every
+# pacing mode (the SPI read hides behind one byte under TC, two under B2B) and read mode.
 name: sil
 description: benchctl firmware (host SIL build, fake ADXL346 at ODR factor 0.972) on a pty
 port:
@@ -19,6 +20,7 @@ profile:
     b2b_idle_bits: 0.0
     spi_overlaps_tx: true
     spi_cs_gap_s: 1.0e-6
+    sensor_check_interval_s: 0.04
     tick_hz: 1.0e6
     default_baud: 115200
     baud_confirm_timeout_s: 2.0

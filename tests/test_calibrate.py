@@ -53,14 +53,15 @@ def board_configs(tmp_path: Path, label: str, **mcu: Any) -> tuple[Path, Path]:
 
 
 def assert_predicts_points(path: Path, doc: dict[str, Any], rel: float) -> None:
-    """The written config's profile predicts every fitted point's measured frame rate."""
+    """The written config's profile predicts every fitted point's measured frame period within
+    ``rel`` plus 3 of the point's standard errors."""
     profile = load_bench(path).profile
     for p in doc["points"]:
         if p["role"] == "check":
             continue
         pred = timing.frame_period_s(profile.mcu, p["baud"], p["spi_hz"], p["read_mode"],
                                      p["pacing"])
-        assert pred == pytest.approx(p["period_s"], rel=rel), p
+        assert abs(pred / p["period_s"] - 1) <= rel + 3 * p["stderr_s"] / p["period_s"], p
 
 
 def test_recovers_the_sim_profile(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -74,14 +75,18 @@ def test_recovers_the_sim_profile(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert quantity(doc, "mcu.tc_idle_bits")["value"] == pytest.approx(1.1, rel=1e-3)
     assert quantity(doc, "mcu.b2b_idle_bits")["value"] == pytest.approx(0.0, abs=1e-3)
     assert quantity(doc, "mcu.spi_overlaps_tx")["value"] is True
-    assert quantity(doc, "mcu.spi_cs_gap_s")["value"] == pytest.approx(1e-6, rel=1e-3)
+    # the gap within 3 of its stated σ: each stream holds a whole number of sensor checks, an
+    # uncertainty of every slow-SPI period (the simulator spreads the check evenly)
+    gap = quantity(doc, "mcu.spi_cs_gap_s")
+    assert abs(gap["value"] - 1e-6) <= 3 * gap["stderr"] and gap["stderr"] < 1e-8
     assert quantity(doc, "sensor.odr_clock_factor")["value"] == pytest.approx(0.972, rel=1e-3)
-    assert doc["flags"] == []
+    assert doc["flags"] == [] and doc["check_failures"] == []
     code, text, _ = run_cli(["validate", str(out)], capsys)
     assert code == 0 and "bench config" in text
     assert_predicts_points(out, doc, 1e-4)
     checks = [p for p in doc["points"] if p["role"] == "check"]
-    assert checks and all(abs(p["residual"]) < 1e-4 for p in checks)
+    assert checks and all(abs(p["residual"]) < 3 * p["stderr_s"] / p["period_s"] + 1e-5
+                          for p in checks)
     written = out.read_text()
     assert "measured by `benchctl calibrate`" in written and "coupling:" in written
     # everything outside profile: is the input, byte for byte
@@ -206,9 +211,17 @@ def test_idle_bits_are_fitted_not_byte_bits() -> None:
     assert fit.overlap and fit.overlap_resolved
     assert fit.gap_s == pytest.approx(2e-6, rel=1e-4)
     # fast-SPI points alone: no fixed time per frame proves the overlap (a gap >= 0 would
-    # show without it), but every SPI read is hidden, so the gap is not resolved
-    hidden = fit_timing(pts[:3], McuProfile(spi_overlaps_tx=False))
+    # show without it); with every SPI read and every sensor check hidden (no check in this
+    # truth) the gap is not resolved ...
+    quiet = truth.model_copy(update={"sensor_check_interval_s": 0.0})
+    fast = [dataclasses.replace(p, period_s=timing.frame_period_s(
+        quiet, p.baud, p.spi_hz, p.read_mode, "tc") * (1 + 1e-7)) for p in pts[:3]]  # type: ignore[arg-type]
+    hidden = fit_timing(fast, McuProfile(spi_overlaps_tx=False, sensor_check_interval_s=0.0))
     assert hidden.overlap and hidden.overlap_resolved and hidden.gap_s is None
+    # ... while the sensor check, exposed at 921600 baud (SPI read + check 24.5 µs > one
+    # byte 12.0 µs), shows it through its share of the period
+    seen = fit_timing(pts[:3], McuProfile(spi_overlaps_tx=False))
+    assert seen.overlap and seen.gap_s == pytest.approx(2e-6, rel=1e-2)
     # periods known to 5 %: neither hypothesis wins, the old flag is kept and flagged
     vague = [dataclasses.replace(p, stderr_s=0.05 * p.period_s) for p in pts]
     undecided = fit_timing(vague, McuProfile(spi_overlaps_tx=False))

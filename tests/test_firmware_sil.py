@@ -64,34 +64,50 @@ def _end_fields(line: bytes) -> dict[str, str]:
     return dict(kv.split("=") for kv in text.split()[1:])
 
 
-@pytest.mark.parametrize(
-    ("baud", "read_mode", "pacing"),
-    [
-        (115200, "pair", "tc"),
-        (57600, "burst", "tc"),
-        (921600, "pair", "tc"),
-        (103600, "burst", "b2b"),
-    ],
-)
-def test_stream_rate_matches_profile(
-    tmp_path: Path, baud: int, read_mode: str, pacing: str
-) -> None:
-    pred = timing.predict(_profile(), 3200, baud, 2.25e6, read_mode, pacing)  # type: ignore[arg-type]
-    n = 3000
+#: (baud, SPI Hz, read mode, pacing, frame format): both pacings with the SPI read hidden and
+#: exposed (under B2B it hides behind two bytes: the issue-23 case is 921600 B2B PAIR at
+#: 2.25 MHz, 32.50 µs, once predicted 37.89), both read and frame formats, and the slow SPI
+#: clock where the periodic sensor check is exposed too.
+RATE_GRID = [
+    (115200, 2.25e6, "pair", "tc", "paper"),
+    (57600, 2.25e6, "burst", "tc", "paper"),
+    (921600, 2.25e6, "pair", "tc", "paper"),
+    (103600, 2.25e6, "burst", "b2b", "paper"),
+    (921600, 2.25e6, "pair", "b2b", "paper"),
+    (921600, 562500, "pair", "b2b", "paper"),
+    (460800, 281250, "burst", "b2b", "checked"),
+    (921600, 281250, "pair", "tc", "checked"),
+]
+
+
+def test_stream_rate_matches_profile_in_every_mode(tmp_path: Path) -> None:
+    """configs/sil.yaml predicts the SIL's END frame rate within 0.5 % (issue 23: in every
+    pacing mode); measured here within 0.05 % over 6000 frames."""
+    n = 6000
+    worst = 0.0
     with sil_serial(tmp_path, "--fast") as ser:
-        cmd(ser, "ODR 3200")
-        cmd(ser, f"READMODE {read_mode.upper()}")
-        cmd(ser, f"PACING {pacing.upper()}")
-        assert cmd(ser, f"BAUD {baud}").startswith(f"OK {round(pred.achieved_baud)} ")
-        assert cmd(ser, "PING") == "OK PONG"
-        assert cmd(ser, f"STREAM {n}") == f"OK STREAM {n}"
-        raw = ser.read(3 * n)
-        end = _end_fields(ser.readline())
-    assert len(raw) == 3 * n
-    assert end["FRAMES"] == str(n) and end["STATUS"] == "DONE"
-    rate = n * int(end["TICKHZ"]) / int(end["TICKS"])
-    # B2B's first frame is shorter (the TX pipeline fills): within 0.1 % over 3000 frames
-    assert rate == pytest.approx(pred.frame_rate_hz, rel=1e-3)
+        assert cmd(ser, "ODR 3200") == "OK 3200"
+        for baud, spi, read_mode, pacing, fmt in RATE_GRID:
+            pred = timing.predict(_profile(), 3200, baud, spi, read_mode, pacing, fmt)  # type: ignore[arg-type]
+            assert cmd(ser, f"SPI {spi:.0f}") == f"OK {pred.achieved_spi_hz:.0f}"
+            cmd(ser, f"READMODE {read_mode.upper()}")
+            cmd(ser, f"PACING {pacing.upper()}")
+            cmd(ser, f"FRAME {fmt.upper()}")
+            assert cmd(ser, f"BAUD {baud}").startswith(f"OK {round(pred.achieved_baud)} ")
+            assert cmd(ser, "PING") == "OK PONG"
+            assert cmd(ser, f"STREAM {n}") == f"OK STREAM {n}"
+            raw = ser.read(pred.frame_bytes * n)
+            end = _end_fields(ser.readline())
+            assert len(raw) == pred.frame_bytes * n
+            assert end["FRAMES"] == str(n) and end["STATUS"] == "DONE"
+            rate = n * int(end["TICKHZ"]) / int(end["TICKS"])
+            # B2B's first frame is shorter (the TX pipeline fills), and each stream holds a
+            # whole number of sensor checks: both are far inside the 0.5 %
+            assert rate == pytest.approx(pred.frame_rate_hz, rel=5e-3), (baud, spi, pacing)
+            worst = max(worst, abs(rate / pred.frame_rate_hz - 1))
+            assert cmd(ser, "BAUD 115200").startswith("OK 115200 ")
+            assert cmd(ser, "PING") == "OK PONG"
+    assert worst < 5e-4
 
 
 def test_stream_values_decode(tmp_path: Path) -> None:

@@ -73,17 +73,83 @@ def test_frame_period_paper_bench() -> None:
 
 
 def test_frame_period_spi_not_hidden() -> None:
-    mcu = McuProfile(spi_overlaps_tx=False, spi_cs_gap_s=1e-6)
+    mcu = McuProfile(spi_overlaps_tx=False, spi_cs_gap_s=1e-6, sensor_check_interval_s=0)
     spi = timing.spi_read_time_s("pair", 281_250, 1e-6)
     assert spi == pytest.approx(2 * (16 / 281_250 + 1e-6))
     period = timing.frame_period_s(mcu, 921_600, 281_250, "pair", "tc")
     assert period == pytest.approx(3 * 11.1 / 921_600 + spi)
-    # Overlap hides at most one byte time.
-    mcu_ov = McuProfile(spi_overlaps_tx=True)
+    # TC: the read hides behind the last byte only
+    mcu_ov = McuProfile(spi_overlaps_tx=True, sensor_check_interval_s=0)
     byte = 11.1 / 921_600
     assert timing.frame_period_s(mcu_ov, 921_600, 281_250, "pair", "tc") == pytest.approx(
         3 * byte + spi - byte
     )
+    # B2B: the last byte is written when the one before it enters the shift register, so the
+    # read hides behind two bytes (issue 23: one byte predicted 37.889 µs, the SIL does 32.50)
+    b2b = 10.0 / 923_076.9
+    assert timing.frame_period_s(mcu_ov, 923_076.9, 281_250, "pair", "b2b") == pytest.approx(
+        3 * b2b + spi - 2 * b2b
+    )
+    assert timing.frame_period_s(mcu_ov, 923_076.9, 2.25e6, "pair", "b2b") == pytest.approx(
+        32.5e-6, rel=1e-6
+    )
+    assert [timing.tx_hidden_bytes(p, ov) for p in ("tc", "b2b") for ov in (True, False)] == [
+        1, 0, 2, 0]
+
+
+def _firmware_mean_period(base_s: float, extra_s: float, interval_s: float,
+                          slots: int = 20000) -> float:
+    """The firmware's rule stepped slot by slot (as core/fw.c check_due does it, in real
+    numbers): check in the slot where the time since the last check plus the last slot's
+    length reaches the interval; a check slot lasts base + extra. Mean slot length between the
+    first and the last check (whole cycles)."""
+    t = t_check = 0.0
+    last = base_s
+    checks: list[tuple[int, float]] = []
+    for j in range(slots):
+        check = (t - t_check) + last >= interval_s
+        if check:
+            t_check = t
+            checks.append((j, t))
+        length = base_s + (extra_s if check else 0.0)
+        t += length
+        last = length
+    (j0, t0), (j1, t1) = checks[0], checks[-1]
+    return (t1 - t0) / (j1 - j0)
+
+
+@pytest.mark.parametrize(
+    ("baud", "spi", "mode", "pacing", "fmt"),
+    [(921_600, 281_250, "pair", "tc", "paper"), (921_600, 562_500, "burst", "b2b", "paper"),
+     (921_600, 4.5e6, "burst", "tc", "paper"), (460_800, 1.125e6, "pair", "b2b", "checked"),
+     (1200, 281_250, "pair", "tc", "checked"), (9600, 281_250, "pair", "b2b", "paper")],
+)
+def test_frame_period_includes_the_sensor_check(
+    baud: int, spi: float, mode: str, pacing: str, fmt: str
+) -> None:
+    mcu = McuProfile()  # sensor check every 40 ms at most
+    assert mcu.sensor_check_interval_s == 0.04
+    achieved = timing.achieved_baud(baud)
+    n = 5 if fmt == "checked" else 3
+    byte = timing.bits_per_byte(mcu, pacing) / achieved  # type: ignore[arg-type]
+    hidden = (1 if pacing == "tc" else 2) * byte
+    s = timing.spi_read_time_s(mode, spi, 1e-6)  # type: ignore[arg-type]
+    c = 4 * (16 / spi + 1e-6)  # DEVID, BW_RATE, POWER_CTL, DATA_FORMAT
+    base = n * byte + max(0.0, s - hidden)
+    extra = max(0.0, s + c - hidden) - max(0.0, s - hidden)
+    got = timing.frame_period_s(mcu, achieved, spi, mode, pacing, n)  # type: ignore[arg-type]
+    assert got == pytest.approx(_firmware_mean_period(base, extra, 0.04), rel=1e-9)
+    off = McuProfile(sensor_check_interval_s=0)
+    assert timing.frame_period_s(off, achieved, spi, mode, pacing, n) == pytest.approx(base)  # type: ignore[arg-type]
+    # at most one check per 40 ms: its share of the period is at most extra x T / 40 ms
+    assert got - base <= extra * max(got / 0.04, 1.0) + 1e-15
+
+
+def test_check_cycle_frames() -> None:
+    assert timing.check_cycle_frames(1e-3, 0.0, 0.04) == 39  # 40 x 1 ms: the 39th slot
+    assert timing.check_cycle_frames(0.03, 0.001, 0.04) == 1  # a slot of 30 ms: every one
+    assert timing.check_cycle_frames(0.015, 0.0, 0.04) == 2
+    assert timing.check_cycle_frames(36e-6, 12e-6, 0.04) == math.ceil((0.04 - 12e-6) / 36e-6) - 1
 
 
 @pytest.mark.parametrize(

@@ -29,6 +29,7 @@ from benchctl.bench.config import BenchConfig, McuProfile, Profile
 from benchctl.bench.device import Device
 from benchctl.bench.protocol import EndLine, Identity, decode_frames
 from benchctl.bench.session import DeviceError
+from benchctl.bench.streaming import StreamResult
 from benchctl.bench.transport import open_port
 from benchctl.campaign.spec import CaptureSpec, RunSpec
 from benchctl.campaign.validation import load_bench
@@ -139,7 +140,9 @@ class CalibrationPlan:
 @dataclass
 class StepResult:
     """One step's outcome: achieved settings (baud = usart clock / BRR, bit/s; SPI Hz) and the
-    END lines of its streams; ``samples`` (int16 LSB) for the clock stream only."""
+    END lines of its streams; for the clock stream only: ``samples`` (int16 LSB) and the host's
+    read times of its long stream (``chunk_times_s``, time.monotonic() offsets, s) with the
+    payload byte count after each read (``chunk_end_offsets``)."""
 
     step: Step
     brr: int
@@ -149,6 +152,8 @@ class StepResult:
     long: EndLine
     samples: np.ndarray | None = None
     sync_losses: int = 0
+    chunk_times_s: np.ndarray | None = None
+    chunk_end_offsets: np.ndarray | None = None
 
 
 @dataclass
@@ -181,23 +186,24 @@ def clock_problem(conf: dict[str, str], mcu: McuProfile, host_baud: int) -> str 
             f"BAUD={baud}: the MCU is not on the assumed clock (HSI fallback? HSE not started)")
 
 
-def _stream(dev: Device, n: int, predicted_hz: float) -> tuple[EndLine, bytes | bytearray]:
+def _stream(dev: Device, n: int, predicted_hz: float) -> StreamResult:
     res = dev.stream(n, deadline_s=4.0 * n / predicted_hz + 2.0 * dev.timeout_s + 2.0)
     if res.end.status != "DONE" or res.end.frames != n or res.end.ticks <= 0:
         raise DeviceError(f"stream of {n} frames ended {res.end}: not usable for calibration")
-    return res.end, res.raw
+    return res
 
 
 def _run_step(dev: Device, step: Step, profile: Profile) -> StepResult:
     rb = dev.configure(step.spec(), profile)
     rate = dev.frame_rate_hz or 1000.0
-    short = _stream(dev, step.frames_short, rate)[0] if step.frames_short else None
-    end, raw = _stream(dev, step.frames_long, rate)
+    short = _stream(dev, step.frames_short, rate).end if step.frames_short else None
+    res = _stream(dev, step.frames_long, rate)
     out = StepResult(step, rb.brr, profile.mcu.usart_clock_hz / rb.brr, rb.achieved_spi_hz,
-                     short, end)
+                     short, res.end)
     if step.role == "clock":
-        dec = decode_frames(raw)
+        dec = decode_frames(res.raw)
         out.samples, out.sync_losses = dec.samples, dec.stats.sync_losses
+        out.chunk_times_s, out.chunk_end_offsets = res.chunk_times_s, res.chunk_end_offsets
     return out
 
 

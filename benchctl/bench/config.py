@@ -70,6 +70,10 @@ class McuProfile(_Strict):
     spi_cs_gap_s: float = Field(
         1.0e-6, ge=0, description="chip-select high time + software overhead per SPI transaction, s"
     )
+    sensor_check_interval_s: float = Field(
+        0.04, ge=0, le=1.0, description="the firmware re-reads DEVID and three configuration "
+        "registers in one frame slot at least this often during a stream, s (0: no such check)"
+    )
     tick_hz: float = Field(1e6, gt=0, description="MCU time base reported in STAT?/END, ticks/s")
     default_baud: int = Field(115200, gt=0, description="USART baud after reset/fallback")
     baud_confirm_timeout_s: float = Field(

@@ -29,6 +29,8 @@ BRR_MAX = 0xFFFF
 SPI_DIVIDERS = (2, 4, 8, 16, 32, 64, 128, 256)
 #: Tolerance of a UART receiver to a baud mismatch between the two ends (relative).
 UART_TOLERANCE = 0.03
+#: Register reads of the firmware's mid-stream sensor check (DEVID + the three read back).
+SENSOR_CHECK_READS = 4
 
 
 def usart_brr(baud: float, usart_clock_hz: float = 72e6) -> int:
@@ -108,20 +110,64 @@ def bits_per_byte(mcu: McuProfile, pacing: Pacing) -> float:
     return mcu.byte_bits + idle
 
 
+def tx_hidden_bytes(pacing: Pacing, spi_overlaps_tx: bool = True) -> int:
+    """Byte times of transmission the next sample's SPI read can hide behind (0 without
+    overlap). The read starts right after the frame's last byte is written to the USART's data
+    register: under TC pacing the previous byte has left the line, so only the last byte is
+    still to go (1); under B2B the last byte is written as soon as TXE is set, i.e. when the
+    byte before it has just moved into the shift register, so two are (2: data register +
+    shift register)."""
+    if not spi_overlaps_tx:
+        return 0
+    return 1 if pacing == "tc" else 2
+
+
+def sensor_check_time_s(spi_hz: float, cs_gap_s: float) -> float:
+    """SPI time (s) of the firmware's mid-stream sensor check: DEVID, BW_RATE, POWER_CTL and
+    DATA_FORMAT, one single-byte read (2 bytes on the bus) each, with a CS gap each."""
+    return SENSOR_CHECK_READS * (8 * 2 / spi_hz + cs_gap_s)
+
+
+def check_cycle_frames(period_s: float, extra_s: float, interval_s: float) -> int:
+    """Frames per mid-stream check cycle at a steady frame period ``period_s`` (s) when a
+    check adds ``extra_s`` (s) to its frame slot. The firmware runs the check in the slot
+    where waiting one more slot (the last slot's duration) would let more than
+    ``interval_s`` pass since the previous check, so slot m after a check comes at
+    m·T + X and is a check slot when m·T + X plus the last slot (T + X for m = 1, T after)
+    reaches the interval."""
+    t, x = period_s, extra_s
+    if 2.0 * (t + x) >= interval_s:
+        return 1
+    return max(2, math.ceil((interval_s - x) / t - 1e-12) - 1)
+
+
 def frame_period_s(
     mcu: McuProfile, baud: float, spi_hz: float, read_mode: ReadMode, pacing: Pacing = "tc",
     n_bytes: int = FRAME_BYTES,
 ) -> float:
-    """MCU frame period (s): ``n_bytes`` bytes on the wire (3 paper, 5 checked) plus whatever
-    SPI time is not overlapped.
+    """MCU frame period (s), averaged over a long stream: ``n_bytes`` bytes on the wire (3
+    paper, 5 checked) plus whatever SPI time is not hidden behind transmission, plus the share
+    of the periodic sensor check.
 
-    ``baud`` is the *achieved* baud. With ``spi_overlaps_tx`` the next sample's SPI read runs
-    while the last byte shifts out and only the part longer than one byte adds time.
+    ``baud`` is the *achieved* baud, ``spi_hz`` the achieved SPI clock (Hz). With
+    ``spi_overlaps_tx`` the next sample's SPI read S runs while the frame's last
+    :func:`tx_hidden_bytes` bytes (1 under TC, 2 under B2B) are still to be sent, and only the
+    part of S longer than that, H, adds time: T = n·b + max(0, S − H), b = bits per byte /
+    baud. Every ``mcu.sensor_check_interval_s`` or less the firmware adds the sensor check C
+    (:func:`sensor_check_time_s`) to one slot, which costs X = max(0, S + C − H) − max(0,
+    S − H) there, so the mean period is T + X / N with N = :func:`check_cycle_frames`.
     """
     byte_time = bits_per_byte(mcu, pacing) / baud
     spi_time = spi_read_time_s(read_mode, spi_hz, mcu.spi_cs_gap_s)
-    hidden = byte_time if mcu.spi_overlaps_tx else 0.0
-    return n_bytes * byte_time + max(0.0, spi_time - hidden)
+    hidden = tx_hidden_bytes(pacing, mcu.spi_overlaps_tx) * byte_time
+    period = n_bytes * byte_time + max(0.0, spi_time - hidden)
+    if mcu.sensor_check_interval_s <= 0:
+        return period
+    check = sensor_check_time_s(spi_hz, mcu.spi_cs_gap_s)
+    extra = max(0.0, spi_time + check - hidden) - max(0.0, spi_time - hidden)
+    if extra <= 0:
+        return period
+    return period + extra / check_cycle_frames(period, extra, mcu.sensor_check_interval_s)
 
 
 def update_rate_hz(odr_hz: float, odr_clock_factor: float) -> float:

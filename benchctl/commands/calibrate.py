@@ -1,11 +1,14 @@
-"""``benchctl calibrate --bench CONFIG [--write NEW.yaml] [--json]``: measure the bench profile.
+"""``benchctl calibrate --bench CONFIG [--write NEW.yaml] [--force] [--json]``: measure the
+bench profile.
 
 Thin: :func:`benchctl.acquire.calibrate.measure` streams (under the bench lock), the fits are
-:mod:`benchctl.analysis.calibration.timing` / :mod:`benchctl.analysis.calibration.summary`, and
-``--write`` is :func:`benchctl.acquire.calibrate.write_bench_config`. Prints one table of
-measured quantities (value, 1 σ uncertainty, old profile value, difference) and one of the
-measured frame periods against the old and the new profile; ``--json`` prints the same as a
-document on stdout (human text on stderr). Exit 0; 2 on bad input; 3 when the bench is
+:mod:`benchctl.analysis.calibration` (timing, clock, summary), and ``--write`` is
+:func:`benchctl.acquire.calibrate.write_bench_config`. Prints one table of measured quantities
+(value, 1 σ uncertainty, old profile value, difference) and one of the measured frame periods
+against the old and the new profile; ``--json`` prints the same as a document on stdout (human
+text on stderr). Exit 0; 1 when the measured profile fails its own check (a held-out or fitted
+setting it does not predict within ``--tolerance``): nothing is written unless ``--force``,
+which writes it with the failure recorded in the file; 2 on bad input; 3 when the bench is
 unavailable or reports clocks other than the profile's (nothing is written then).
 """
 
@@ -27,15 +30,19 @@ from benchctl.acquire.calibrate import (
     measure,
     write_bench_config,
 )
-from benchctl.analysis.calibration.summary import DEFAULT_TOLERANCE, Calibration, summarise
-from benchctl.analysis.calibration.timing import (
+from benchctl.analysis.calibration.clock import (
+    TICK_SIGMA,
+    ClockComparison,
     ClockFit,
-    PeriodPoint,
+    compare_clocks,
     fit_clock_factor,
-    period_from_counters,
+    host_frame_rate,
 )
+from benchctl.analysis.calibration.summary import DEFAULT_TOLERANCE, Calibration, summarise
+from benchctl.analysis.calibration.timing import PeriodPoint, period_point
+from benchctl.bench import timing
 from benchctl.campaign.validation import load_bench
-from benchctl.errors import EXIT_BENCH_UNAVAILABLE, ConfigError
+from benchctl.errors import EXIT_BENCH_UNAVAILABLE, EXIT_RUNS_FAILED, ConfigError
 
 
 def _ints(text: str, what: str) -> tuple[int, ...]:
@@ -46,22 +53,28 @@ def _ints(text: str, what: str) -> tuple[int, ...]:
 
 
 def analyse(meas: Measurement, plan: CalibrationPlan, tolerance: float) -> Calibration:
-    """Measurement -> period points + clock fit -> :class:`Calibration`."""
+    """Measurement -> period points + clock fit + host clock check -> :class:`Calibration`."""
     points: list[PeriodPoint] = []
     clock: ClockFit | None = None
+    host: ClockComparison | None = None
+    mcu = meas.bench.profile.mcu
     for r in meas.results:
         hz = float(r.long.tick_hz)
         if r.step.role == "clock":
             assert r.samples is not None
             clock = fit_clock_factor(r.samples, r.long.frames, r.long.ticks, hz, r.step.odr_hz)
+            if r.chunk_times_s is not None and r.chunk_end_offsets is not None:
+                rate = host_frame_rate(r.chunk_times_s, r.chunk_end_offsets, timing.FRAME_BYTES)
+                host = compare_clocks(rate, r.long.frame_rate_hz, 3 * TICK_SIGMA / r.long.ticks)
             continue
         assert r.short is not None
-        t, err, off = period_from_counters((r.short.frames, r.short.ticks),
-                                           (r.long.frames, r.long.ticks), hz)
-        points.append(PeriodPoint(r.step.role, r.step.pacing, r.step.read_mode, r.achieved_baud,
-                                  r.achieved_spi_hz, t, err, off))
+        points.append(period_point(r.step.role, r.step.pacing, r.step.read_mode,
+                                   r.achieved_baud, r.achieved_spi_hz,
+                                   (r.short.frames, r.short.ticks),
+                                   (r.long.frames, r.long.ticks), hz, mcu))
     return summarise(meas.bench.profile, points, clock, tick_hz=meas.tick_hz,
-                     clock_odr_hz=plan.clock_odr_hz, problem=meas.problem, tolerance=tolerance)
+                     clock_odr_hz=plan.clock_odr_hz, problem=meas.problem, tolerance=tolerance,
+                     host_clock=host)
 
 
 def _fmt(v: object, unit: str) -> str:
@@ -112,6 +125,8 @@ def render(cal: Calibration) -> str:
         text += "\n\nframe periods (END ΔTICKS/ΔFRAMES):\n" + _table(prow)
     for f in cal.flags:
         text += f"\nflag: {f}"
+    for f in cal.check_failures:
+        text += f"\nCHECK FAILED: {f}"
     return text
 
 
@@ -146,6 +161,10 @@ def yaml_comments(cal: Calibration, meas: Measurement) -> tuple[dict[str, str], 
               "frame periods from END ΔTICKS/ΔFRAMES, clock factor from the update instants;",
               "uncertainties are 1 σ standard errors."]
     header += [f"flag: {f}" for f in cal.flags]
+    if cal.check_failures:
+        header += ["CHECK FAILED, written anyway with --force: this profile does not predict "
+                   "what was measured:"]
+        header += [f"  {f}" for f in cal.check_failures]
     return com, header
 
 
@@ -160,7 +179,8 @@ def document(cal: Calibration, meas: Measurement, expected_s: float,
         "conf": meas.conf, "problem": meas.problem,
         "expected_s": expected_s, "wall_s": meas.wall_s,
         "quantities": [{**q.to_dict(), "difference": q.difference} for q in cal.quantities],
-        "points": cal.points, "flags": cal.flags,
+        "points": cal.points, "flags": cal.flags, "check_failures": cal.check_failures,
+        "host_clock": None if cal.host_clock is None else cal.host_clock.to_dict(),
         "line_fits": [lf.to_dict() for lf in cal.line_fits],
         "timing_fit": None if cal.timing_fit is None else cal.timing_fit.to_dict(),
         "clock_fit": None if cal.clock_fit is None else cal.clock_fit.to_dict(),
@@ -194,6 +214,9 @@ def register(app: typer.Typer) -> None:
             help="relative model misfit that is flagged")] = DEFAULT_TOLERANCE,
         plan_only: Annotated[bool, typer.Option(
             "--plan", help="print the settings and the expected duration only")] = False,
+        force: Annotated[bool, typer.Option(
+            "--force", help="--write even when the measured profile fails its own check "
+            "(the failure is recorded in the file)")] = False,
     ) -> None:
         """Measure bit times per frame, SPI cost and sensor clock factor through the protocol."""
         config = load_bench(bench)
@@ -230,7 +253,8 @@ def register(app: typer.Typer) -> None:
         meas = measure(config, plan, progress=progress, note=lambda m: print(m, file=err))
         cal = analyse(meas, plan, tolerance)
         written: Path | None = None
-        if write is not None and meas.problem is None:
+        failed = bool(cal.check_failures)
+        if write is not None and meas.problem is None and (force or not failed):
             com, header = yaml_comments(cal, meas)
             write_bench_config(config, write, cal.profile(config.profile), com, header)
             written = write
@@ -243,3 +267,10 @@ def register(app: typer.Typer) -> None:
         if meas.problem is not None:
             print(f"benchctl: {meas.problem}; nothing written", file=err)
             sys.exit(EXIT_BENCH_UNAVAILABLE)
+        if failed:
+            what = (f"; wrote {written} anyway (--force), the failure recorded in it"
+                    if written else "; nothing written (--force writes it anyway)"
+                    if write is not None else "")
+            print(f"benchctl: the measured profile fails its own check: "
+                  f"{cal.check_failures[0]}{what}", file=err)
+            sys.exit(EXIT_RUNS_FAILED)

@@ -61,7 +61,7 @@ def frame_timing(
     period = timing.frame_period_s(mcu, baud, spi_hz, read_mode, pacing, frame_bytes)
     step = timing.bits_per_byte(mcu, pacing) / baud
     spi = timing.spi_read_time_s(read_mode, spi_hz, mcu.spi_cs_gap_s)
-    lead = (frame_bytes - 1) * step if mcu.spi_overlaps_tx else frame_bytes * step
+    lead = (frame_bytes - timing.tx_hidden_bytes(pacing, mcu.spi_overlaps_tx)) * step
     lo = 8.0 / spi_hz
     pair = read_mode == "pair"
     hi = lo + (timing.pair_sampling_offset_s(spi_hz, mcu.spi_cs_gap_s) if pair else 0.0)

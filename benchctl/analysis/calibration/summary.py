@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from benchctl.analysis._base import Result
+from benchctl.analysis.calibration.clock import ClockComparison, ClockFit
 from benchctl.analysis.calibration.timing import (
-    ClockFit,
     LineFit,
     PeriodPoint,
     TimingFit,
@@ -75,6 +75,10 @@ class Calibration(Result):
     line_fits: list[LineFit] = field(default_factory=list)
     timing_fit: TimingFit | None = None
     clock_fit: ClockFit | None = None
+    #: why the measured profile fails its own check (held-out settings it does not predict,
+    #: fitted ones it misfits, beyond the tolerance); empty when it passes
+    check_failures: list[str] = field(default_factory=list)
+    host_clock: ClockComparison | None = None
 
     def profile(self, old: Profile) -> Profile:
         """``old`` with every written quantity replaced."""
@@ -148,7 +152,7 @@ def _timing_quantities(
     out.append(Quantity("mcu.spi_cs_gap_s", "s", _round(max(0.0, fit.gap_s), fit.gap_stderr_s),
                         fit.gap_stderr_s,
                         old.spi_cs_gap_s, "mcu.spi_cs_gap_s", True, warning=gw))
-    scale = fit_spi_scale(pts, fit)
+    scale = fit_spi_scale(pts, fit, old)
     if scale is not None:
         eps, eps_err, g2, g2_err = scale
         sw = (f"SPI reads take {eps:.5f} × 8/f per byte: SPI time the profile does not model "
@@ -166,11 +170,12 @@ def _timing_quantities(
     for pacing in sorted({p.pacing for p in pts}):
         beta = fit.bits_per_byte.get(pacing, (timing.bits_per_byte(old, pacing), 0))[0]  # type: ignore[arg-type]
         hb = [h for p in pts if p.pacing == pacing and p.role in ("spi", "check")
-              if (h := hidden_bytes(p, beta, fit.gap_s)) is not None]
+              if (h := hidden_bytes(p, beta, fit.gap_s, old.sensor_check_interval_s))
+              is not None]
         if not hb:
             continue
         mean, sd = float(np.mean(hb)), float(np.std(hb)) if len(hb) > 1 else 0.0
-        model = 1.0 if fit.overlap else 0.0
+        model = float(timing.tx_hidden_bytes(pacing, fit.overlap))  # type: ignore[arg-type]
         hw = (f"the SPI read hides {mean:.2f} byte times under {pacing} pacing, the profile "
               f"model {model:g}" if abs(mean - model) > 0.05 else None)
         out.append(Quantity(f"{pacing}: SPI time hidden behind TX", "byte times", mean, sd,
@@ -187,14 +192,21 @@ def summarise(
     clock_odr_hz: float | None = None,
     problem: str | None = None,
     tolerance: float = DEFAULT_TOLERANCE,
+    host_clock: ClockComparison | None = None,
 ) -> Calibration:
     """Fit ``points`` (frame periods) and combine with ``clock`` into quantities and updates.
 
     ``tick_hz``: the END lines' TICKHZ (written as reported). ``problem``: a reason that makes
     every measurement unresolved (e.g. the MCU reports the HSI clock): nothing is written.
+    ``host_clock``: the clock stream's frame rate by the host's clock against the MCU's (a
+    flag when they disagree beyond their bound). The profile fails its own check
+    (``check_failures``) when a held-out setting's or a fitted one's frame period differs
+    from the new profile's prediction by more than ``tolerance`` (relative) plus 3 standard
+    errors of the measured period.
     """
     mcu = old.mcu
     qs: list[Quantity] = []
+    failures: list[str] = []
     fit: TimingFit | None = None
     lines: list[LineFit] = []
     fitted = [p for p in points if p.role != "check"]
@@ -202,8 +214,12 @@ def summarise(
         fit = fit_timing(points, mcu)
         new_mcu = fit.mcu(mcu)
         worst = max(abs(_period(new_mcu, p) / p.period_s - 1) for p in fitted)
+        beyond = max(abs(_period(new_mcu, p) / p.period_s - 1) - 3 * p.stderr_s / p.period_s
+                     for p in fitted)
         warn = (f"profile model misfits this bench by up to {worst * 1e6:.0f} ppm"
-                if worst > tolerance else None)
+                if beyond > tolerance else None)
+        if warn:
+            failures.append(f"fitted settings: {warn} (tolerance {tolerance * 1e6:.0f} ppm)")
         for pacing in sorted({p.pacing for p in fitted}):
             lp = [p for p in fitted if p.role == "line" and p.pacing == pacing]
             if len({p.baud for p in lp}) >= 3:
@@ -223,14 +239,19 @@ def summarise(
         qs.append(Quantity("sensor.odr_clock_factor", "",
                            _round(clock.odr_clock_factor, clock.odr_clock_factor_stderr),
                            clock.odr_clock_factor_stderr, factor, "sensor.odr_clock_factor", True,
-                           note=f"{clock.nominal_odr_hz:g} Hz ODR, {clock.frames_per_update:.1f} "
-                           f"frames/update, {clock.n_changes} changes"))
+                           note=f"relative to the MCU clock (with its crystal fast by e the "
+                           f"factor against true time is (1 + e) x this); "
+                           f"{clock.nominal_odr_hz:g} Hz ODR, "
+                           f"{clock.frames_per_update:.1f} frames/update, "
+                           f"{clock.n_changes} changes"))
     else:
         why = ("not measured (clock check failed)" if problem else
                clock.reason if clock is not None else "not measured")
         odr = f" at {clock_odr_hz:g} Hz" if clock_odr_hz else ""
         qs.append(Quantity("sensor.odr_clock_factor", "", None, None, factor,
                            "sensor.odr_clock_factor", flag=why + odr))
+    if host_clock is not None and problem is None:
+        qs.append(_host_clock_quantity(host_clock))
     updates = {q.field: q.value for q in qs if q.written and q.field and q.value is not None}
     new = Calibration(qs, updates, [], []).profile(old).mcu  # type: ignore[arg-type]
     rows: list[dict[str, object]] = []
@@ -241,7 +262,11 @@ def summarise(
                      "residual": res})
         if p.role == "check":
             flag = (f"new profile predicts {t_new * 1e6:.3f} µs ({res * 100:+.2f} %)"
-                    if abs(res) > tolerance else None)
+                    if abs(res) - 3 * p.stderr_s / p.period_s > tolerance else None)
+            if flag:
+                failures.append(f"held-out {p.pacing} {p.read_mode} {p.baud:.0f} baud SPI "
+                                f"{p.spi_hz / 1e6:g} MHz measured {p.period_s * 1e6:.3f} µs: "
+                                f"{flag}, tolerance {tolerance * 100:g} %")
             qs.append(Quantity(f"check: {p.pacing} {p.read_mode} {p.baud:.0f} baud "
                                f"SPI {p.spi_hz / 1e6:g} MHz", "s", p.period_s, p.stderr_s,
                                t_old, warning=flag,
@@ -249,4 +274,20 @@ def summarise(
     flags = [problem] if problem else []
     flags += [f"{q.name}: {q.flag}" for q in qs if q.flag]
     flags += [f"{q.name}: {q.warning}" for q in qs if q.warning and not q.flag]
-    return Calibration(qs, updates, rows, flags, lines, fit, clock)  # type: ignore[arg-type]
+    return Calibration(qs, updates, rows, flags, lines, fit, clock,  # type: ignore[arg-type]
+                       failures, host_clock)
+
+
+def _host_clock_quantity(cmp: ClockComparison) -> Quantity:
+    """The host clock check as a (diagnostic) quantity: MCU clock against the host's."""
+    name = "MCU clock vs host clock (clock stream)"
+    if not cmp.checked or cmp.difference is None or cmp.bound is None:
+        return Quantity(name, "", None, None, 0.0, note=f"not checked: {cmp.reason}")
+    d, b = cmp.difference, cmp.bound
+    host = cmp.host
+    note = (f"host / MCU frame rate - 1, bound ±{b:.2g} (not 1σ: read latency over "
+            f"{host.duration_s:.1f} s, {host.n_chunks} reads)")
+    warn = (f"the MCU clock runs {d * 100:+.3f} % (bound ±{b * 100:.3f} %) against the host "
+            "clock: rates the MCU measures (TICKS, sensor.odr_clock_factor) are relative to "
+            "its crystal, off by that against true time" if cmp.disagree else None)
+    return Quantity(name, "", d, None, 0.0, warning=warn, note=note)
