@@ -21,7 +21,7 @@ from datetime import UTC, datetime
 import numpy as np
 import serial
 
-from benchctl.acquire.quality import StreamQualityError, check_stream
+from benchctl.acquire.quality import StreamQualityError, check_host_rate, check_stream
 from benchctl.bench import timing
 from benchctl.bench.config import BenchConfig
 from benchctl.bench.device import ConfigMismatch, Device, ReadBack
@@ -206,6 +206,11 @@ def capture_run(
             error = DeviceError("device ended the stream with STATUS=ERROR")
             return _finish(record, "failed", error)
         why = None if result.stopped else check_stream(record.decoder, result.end)
+        rb, pred = record.readback, record.prediction
+        if why is None and not result.stopped and rb is not None and rb.on_hsi and pred:
+            why, found = check_host_rate(pred.frame_rate_hz, result.chunk_times_s,
+                                         result.chunk_end_offsets, pred.frame_bytes)
+            rb.notes.append(found)  # the run file says what the host clock showed
         if why is not None:  # not the device's data: a failed (retryable) attempt
             return _finish(record, "failed", StreamQualityError(why))
         return _finish(record, status, None)

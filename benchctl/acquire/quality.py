@@ -17,11 +17,20 @@ is retried (docs/automation.md, *Data quality*).
 - checked format only: CRC errors at most :data:`MAX_CRC_ERRORS_PER_MILLION` per 10^6 END
   frames (rounded down: below 10^5 frames none is allowed), and frames missing by SEQ
   (``lost_frames``) at most ``1 - MIN_DECODED_FRACTION`` of the END count.
+
+:func:`check_host_rate` is the extra check of a run whose MCU reports ``STAT? CLK=HSI``: its
+own counters run on the same wrong clock, so the frame rate is timed by the host instead and
+must agree with the prediction within its bound plus :data:`HSI_RATE_TOLERANCE`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
+import numpy as np
+
 from benchctl.bench.checked import CheckedStats
+from benchctl.bench.clock import compare_clocks, host_frame_rate
 from benchctl.bench.protocol import DecoderStats, EndLine
 
 #: Decoded frames / END FRAMES must be at least this (and at most 2 minus this).
@@ -34,6 +43,11 @@ MAX_DISCARDED_FRACTION = 0.05
 MIN_DISCARDED_ALLOWANCE = 64
 #: Checked format: frames rejected for a wrong CRC allowed per 10^6 frames sent (10 ppm).
 MAX_CRC_ERRORS_PER_MILLION = 10
+
+
+#: A run on the HSI fails when the host-timed frame rate differs from the prediction by more
+#: than this (relative) beyond the host timing's bound (0.1 %, calibrate's default tolerance).
+HSI_RATE_TOLERANCE = 1e-3
 
 
 class StreamQualityError(Exception):
@@ -75,3 +89,28 @@ def check_stream(stats: DecoderStats, end: EndLine) -> str | None:
     if not problems:
         return None
     return "stream failed the data-quality check: " + "; ".join(problems)
+
+
+def check_host_rate(
+    predicted_hz: float,
+    chunk_times_s: Sequence[float] | np.ndarray,
+    chunk_end_offsets: Sequence[int] | np.ndarray,
+    frame_bytes: int,
+) -> tuple[str | None, str]:
+    """(why the stream fails, what was found) for a stream of an MCU on its HSI: the frame
+    rate by the host's read times (:func:`benchctl.bench.clock.host_frame_rate`)
+    against ``predicted_hz`` (frames/s). Fails when they differ by more than the host bound
+    plus :data:`HSI_RATE_TOLERANCE`; a stream the host cannot time (too short, not seen in real
+    time) passes with the reason in the note."""
+    cmp = compare_clocks(host_frame_rate(chunk_times_s, chunk_end_offsets, frame_bytes),
+                         predicted_hz, tolerance=HSI_RATE_TOLERANCE)
+    if not cmp.checked or cmp.difference is None or cmp.bound is None:
+        return None, f"CLK=HSI: frame rate not checked against the host clock ({cmp.reason})"
+    host = cmp.host.frame_rate_hz
+    found = (f"CLK=HSI: host-timed frame rate {host:.2f} frames/s, {cmp.difference * 100:+.3f} % "
+             f"(bound ±{cmp.bound * 100:.3f} %) from the predicted {predicted_hz:.2f}")
+    if not cmp.disagree:
+        return None, found
+    return (f"stream failed the clock check: {found}, more than the tolerance "
+            f"{HSI_RATE_TOLERANCE * 100:g} % beyond the bound: the MCU's HSI is off and every "
+            "rate of this run with it (fix the HSE/crystal, or calibrate on the HSI)"), found

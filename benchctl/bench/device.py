@@ -82,10 +82,25 @@ class ReadBack:
     achieved_spi_hz: float
     mismatches: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)  # e.g. a read-back that had to be repeated
+    clock: str | None = None  # STAT? CLK: HSE, HSI, or None when the device does not say
 
     @property
     def ok(self) -> bool:
         return not self.mismatches
+
+    @property
+    def on_hsi(self) -> bool:
+        """The MCU runs on its internal RC oscillator (``STAT? CLK=HSI``): every rate it makes
+        (baud, SPI clock, TICKS) is off by that oscillator's error."""
+        return self.clock == "HSI"
+
+
+#: What a run on the HSI means (docs/protocol.md, STAT? CLK; the STM32F103's HSI is trimmed to
+#: ±1 % at 25 °C, −2 … +2.5 % over temperature).
+HSI_NOTE = ("the MCU runs on its HSI RC oscillator (STAT? CLK=HSI: HSE or PLL did not start): "
+            "its baud, SPI clock and TICKS are off by the HSI's error (±1 % at 25 °C, up to "
+            "−2 … +2.5 % over temperature), which the MCU's own counters cannot see; the run "
+            "is checked against the host's clock instead")
 
 
 class Device(StreamingSession):
@@ -98,7 +113,8 @@ class Device(StreamingSession):
     def configure(self, spec: RunSettings, profile: Profile) -> ReadBack:
         """Apply run settings (ODR, RANGE, FULLRES, AXIS, SPI, READMODE, PACING, FRAME, then
         BAUD) and verify it by reading back REG? 0x2C/0x31/0x2D and CONF? (once more when
-        the first read-back differs). Raises ConfigMismatch when the second one differs too."""
+        the first read-back differs). Raises ConfigMismatch when the second one differs too.
+        ``STAT? CLK`` is kept in the read-back; ``HSI`` adds :data:`HSI_NOTE` to its notes."""
         self.profile = profile
         self._require_sensor()
         mcu = profile.mcu
@@ -136,7 +152,8 @@ class Device(StreamingSession):
             "FRAME": spec.frame_format.upper(),
         }
         regs, conf, mismatches = self._read_back(expected_regs, expected_conf)
-        notes: list[str] = []
+        clock = self.stat().get("CLK")
+        notes: list[str] = [HSI_NOTE] if clock == "HSI" else []
         if mismatches:  # once more: a reply damaged on the line is not a wrong configuration
             first = mismatches
             regs, conf, mismatches = self._read_back(expected_regs, expected_conf)
@@ -154,9 +171,14 @@ class Device(StreamingSession):
             achieved_spi_hz=spi,
             mismatches=mismatches,
             notes=notes,
+            clock=clock,
         )
         if mismatches:
-            raise ConfigMismatch("configuration not verified: " + "; ".join(mismatches), readback)
+            why = "; ".join(mismatches)
+            if clock == "HSI":
+                why += (f" ({HSI_NOTE.split(':')[0]}: the profile's usart_clock_hz/"
+                        "spi_clock_source_hz do not describe it)")
+            raise ConfigMismatch("configuration not verified: " + why, readback)
         pred = timing.predict(
             profile, spec.odr_hz, spec.usart_baud, spec.spi_hz, spec.read_mode, spec.pacing,
             spec.frame_format,
