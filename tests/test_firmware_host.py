@@ -103,6 +103,72 @@ MUTANTS = [
         "        fw_frame_encode_checked(fw->frame, (uint8_t)fw->frames_total, fw->sample);",
         "frame",
     ),
+    # issue 23: the mid-stream check compares every register, bounded in time
+    (
+        "BW_RATE compare dropped",
+        "core/fw.c",
+        "    return ((bw ^ fw->exp_bw_rate) & FW_BW_RATE_MASK) == 0 &&\n           ((pc",
+        "    (void)bw;\n    return ((pc",
+        "sensor_check_registers",
+    ),
+    (
+        "POWER_CTL compare dropped",
+        "core/fw.c",
+        "           ((pc ^ fw->exp_power_ctl) & FW_POWER_CTL_MASK) == 0 &&\n",
+        "",
+        "sensor_check_registers",
+    ),
+    (
+        "DATA_FORMAT compare dropped",
+        "core/fw.c",
+        " &&\n           ((df ^ fw->exp_data_format) & FW_DATA_FORMAT_MASK) == 0;",
+        "; (void)df;",
+        "sensor_check_registers",
+    ),
+    (
+        "no sensor check before the first frame",
+        "core/fw.c",
+        "    if (!stream_sensor_check(fw)) {\n        fw->stream_error = 1;",
+        "    if (0) {\n        fw->stream_error = 1;",
+        "sensor_check_window",
+    ),
+    (
+        "check due by elapsed time only (no look-ahead of one slot)",
+        "core/fw.c",
+        "    if (t - fw->t_check + slot < limit) return 0;",
+        "    if (t - fw->t_check < limit) return 0;",
+        "sensor_check_window",
+    ),
+    (
+        "*IDN? probes without re-initialising a sensor that came back",
+        "core/fw.c",
+        "        sensor_probe(fw);\n        reply_idn(fw);",
+        "        fw->sensor_ok = (uint8_t)adxl_probe(&fw->adxl);\n        reply_idn(fw);",
+        "idn_lost_and_back",
+    ),
+    (
+        "32-bit deadline compare in the baud fallback",
+        "core/fw.c",
+        "            now(fw) - fw->baud_switch_tick >= (uint64_t)BAUD_CONFIRM_S * fw->port->"
+        "tick_hz) {",
+        "            (uint32_t)now(fw) >= (uint32_t)(fw->baud_switch_tick + (uint64_t)"
+        "BAUD_CONFIRM_S * fw->port->tick_hz)) {",
+        "baud_fallback_past_2p32_us",
+    ),
+    (
+        "overrun not attached to the next byte",
+        "core/ring.c",
+        "    if (r->loss_pending) r->lost[slot >> 3] |= bit;",
+        "    if (0) r->lost[slot >> 3] |= bit;",
+        "rx_overrun",
+    ),
+    (
+        "a lost line executed",
+        "core/fw_line.c",
+        "        if (l->lost) return FW_LINE_LOST;\n",
+        "",
+        "rx_overrun",
+    ),
     (
         "writes to read-only registers accepted",
         "core/adxl346.c",

@@ -1439,6 +1439,35 @@ static void test_sensor_check_window(void)
         CHECK(worst <= 50 * MS);
         CHECK(worst >= 25 * MS); /* the sweep found the slots just after a check */
     }
+    /* the check slots themselves: consecutive checks start at most FW_SENSOR_CHECK_US apart
+     * (the slot that would overshoot is the check slot), and not much more often */
+    for (size_t c = 1; c < sizeof configs / sizeof configs[0]; c++) {
+        tb_t *tb = tb_new();
+        for (const char *const *cmd = configs[c]; *cmd; cmd++) tb_cmd(tb, *cmd);
+        tb->n = 0;
+        tb_send(tb, "STREAM 0\n", 9);
+        while (tb->vb.fw.state != FW_STREAM_RUN) fw_step(&tb->vb.fw);
+        uint64_t prev = tb->vb.fw.t_check, lo = UINT64_MAX, hi = 0;
+        int seen = 0;
+        for (long i = 0; i < 5000000L && seen < 6; i++) {
+            fw_step(&tb->vb.fw);
+            if (tb->vb.fw.t_check == prev) continue;
+            uint64_t d = tb->vb.fw.t_check - prev; /* ticks: us at TICKHZ=1000000 */
+            prev = tb->vb.fw.t_check;
+            if (d < lo) lo = d;
+            if (d > hi) hi = d;
+            seen++;
+        }
+        CHECK_EQ(seen, 6);
+        if (hi > FW_SENSOR_CHECK_US || lo < FW_SENSOR_CHECK_US * 9u / 10u)
+            printf("  config %zu: checks %llu..%llu us apart\n", c, (unsigned long long)lo,
+                   (unsigned long long)hi);
+        CHECK(hi <= FW_SENSOR_CHECK_US);
+        CHECK(lo >= FW_SENSOR_CHECK_US * 9u / 10u);
+        tb_send(tb, "STOP\n", 5);
+        tb_run(tb);
+        free(tb);
+    }
     /* a reset while the stream settles (21 s at 0.10 Hz): seen before the first frame */
     tb_t *tb = tb_new();
     tb_cmd(tb, "ODR 0.10");
