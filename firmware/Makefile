@@ -37,8 +37,17 @@ $(BUILD)/host/test_core: tests/test_core.c tests/*.h $(CORE_SRC) $(FAKE_SRC) $(H
 	$(HOST_CC) $(HOST_CFLAGS) -fsanitize=address,undefined -fno-sanitize-recover=all \
 	  tests/test_core.c $(CORE_SRC) $(FAKE_SRC) $(HOST_SRC) -o $@
 
-host-test: $(BUILD)/host/test_core
+# The board layer on the host: board.c against the register model of tests/test_board.c
+BOARD_TEST_SRC := tests/test_board.c board/stm32f103/board.c core/ring.c core/fw_tables.c
+$(BUILD)/host/test_board: $(BOARD_TEST_SRC) tests/*.h board/stm32f103/*.h core/*.h $(DEFS_STAMP)
+	@mkdir -p $(@D)
+	$(HOST_CC) $(HOST_CFLAGS) -D_POSIX_C_SOURCE=200809L -Iboard/stm32f103 -Itests \
+	  -include tests/board_model.h -fsanitize=address,undefined -fno-sanitize-recover=all \
+	  $(BOARD_TEST_SRC) -pthread -o $@
+
+host-test: $(BUILD)/host/test_core $(BUILD)/host/test_board
 	$(BUILD)/host/test_core
+	$(BUILD)/host/test_board
 
 $(BUILD)/host/benchctl-sil: host/sil.c $(CORE_SRC) $(FAKE_SRC) $(HOST_SRC) core/*.h fake/*.h host/*.h $(DEFS_STAMP)
 	@mkdir -p $(@D)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import re
 import subprocess
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -19,11 +20,11 @@ def test_host_unit_tests_pass() -> None:
     proc = subprocess.run(
         ["make", "-C", str(FIRMWARE), "host-test"], capture_output=True, text=True, timeout=300
     )
-    m = re.search(r"(\d+) passed, (\d+) failed", proc.stdout)
-    assert m is not None, proc.stdout + proc.stderr
-    passed, failed = int(m.group(1)), int(m.group(2))
-    assert failed == 0, proc.stdout
-    assert passed >= 850
+    runs = re.findall(r"(\d+) passed, (\d+) failed", proc.stdout)
+    assert len(runs) == 2, proc.stdout + proc.stderr  # test_core, then test_board
+    (core, core_failed), (board, board_failed) = [(int(p), int(f)) for p, f in runs]
+    assert core_failed == 0 and board_failed == 0, proc.stdout
+    assert core >= 850 and board >= 100
     assert proc.returncode == 0
 
 
@@ -179,26 +180,85 @@ MUTANTS = [
 ]
 
 
-SOURCES = [
-    "tests/test_core.c",
-    "core/fw.c",
-    "core/fw_tables.c",
-    "core/fw_num.c",
-    "core/fw_line.c",
-    "core/ring.c",
-    "core/adxl346.c",
-    "core/uart_model.c",
-    "fake/fake_adxl346.c",
-    "host/vboard.c",
+#: Mutants of the board layer (board/stm32f103/board.c), killed by tests/test_board.c on its
+#: register model (issue 23: these survived the QEMU tests, which model neither TC, BSY nor
+#: RCC_CSR nor DBGMCU).
+BOARD_MUTANTS = [
+    (
+        "reset cause: PIN before POR",
+        "board/stm32f103/board.c",
+        '    if (csr & RCC_CSR_PORRSTF) return "POR";\n'
+        '    if (csr & RCC_CSR_PINRSTF) return "PIN";',
+        '    if (csr & RCC_CSR_PINRSTF) return "PIN";\n'
+        '    if (csr & RCC_CSR_PORRSTF) return "POR";',
+        "",
+    ),
+    (
+        "reset cause: watchdog after the software reset",
+        "board/stm32f103/board.c",
+        '    if (csr & RCC_CSR_IWDGRSTF) return "IWDG";\n    if (csr & RCC_CSR_WWDGRSTF) return '
+        '"WWDG";\n    if (csr & RCC_CSR_SFTRSTF) return "SW";',
+        '    if (csr & RCC_CSR_SFTRSTF) return "SW";\n    if (csr & RCC_CSR_IWDGRSTF) return '
+        '"IWDG";\n    if (csr & RCC_CSR_WWDGRSTF) return "WWDG";',
+        "",
+    ),
+    (
+        "no TC wait in the hardware set_brr",
+        "board/stm32f103/board.c",
+        "    int ok = board_wait(&USART1_SR, USART_SR_TC, USART_SR_TC, BOARD_TX_WAIT_MS);\n"
+        "    USART1_BRR = brr;",
+        "    int ok = 1;\n    USART1_BRR = brr;",
+        "",
+    ),
+    (
+        "no BSY wait before CS goes high",
+        "board/stm32f103/board.c",
+        "    if (!board_wait(&SPI1_SR, SPI_SR_BSY, 0, BOARD_SPI_WAIT_MS)) ok = 0;\n",
+        "",
+        "",
+    ),
+    (
+        "no DBG_IWDG_STOP",
+        "board/stm32f103/board.c",
+        "    DBGMCU_CR |= DBGMCU_CR_DBG_IWDG_STOP;",
+        "    (void)0;",
+        "",
+    ),
+    (
+        "overrun not marked by the receive interrupt",
+        "board/stm32f103/board.c",
+        "        if (sr & USART_SR_ORE) ring_note_loss(&board_rx);",
+        "",
+        "",
+    ),
 ]
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A host test program: its sources (relative to firmware/), compile and link flags."""
+
+    sources: tuple[str, ...]
+    cflags: tuple[str, ...] = ()
+    ldflags: tuple[str, ...] = ()
+
+    def compile(self, src: Path, obj: Path) -> subprocess.Popen[bytes]:
+        return subprocess.Popen(["gcc", *_CFLAGS, *self.cflags, "-c", str(src), "-o", str(obj)],
+                                cwd=FIRMWARE)
+
+
+CORE = Suite(("tests/test_core.c", "core/fw.c", "core/fw_tables.c", "core/fw_num.c",
+              "core/fw_line.c", "core/ring.c", "core/adxl346.c", "core/uart_model.c",
+              "fake/fake_adxl346.c", "host/vboard.c"))
+BOARD = Suite(("tests/test_board.c", "board/stm32f103/board.c", "core/ring.c",
+               "core/fw_tables.c"),
+              ("-D_POSIX_C_SOURCE=200809L", "-Iboard/stm32f103", "-include",
+               "tests/board_model.h"), ("-pthread",))
 _CFLAGS = ["-std=c99", "-O1", "-Icore", "-Ifake", "-Ihost", "-Itests"]
 
 
-def _compile(src: Path, obj: Path) -> subprocess.Popen[bytes]:
-    return subprocess.Popen(["gcc", *_CFLAGS, "-c", str(src), "-o", str(obj)], cwd=FIRMWARE)
-
-
-def _kills(args: tuple[int, tuple[str, str, str, str, str]], objs: dict[str, Path], tmp: Path):
+def _kills(suite: Suite, args: tuple[int, tuple[str, str, str, str, str]],
+           objs: dict[str, Path], tmp: Path) -> bool:
     """Build one mutant (only its file recompiled) and run its host tests: True if they fail."""
     i, (name, path, old, new, selector) = args
     text = (FIRMWARE / path).read_text(encoding="utf-8")
@@ -206,23 +266,41 @@ def _kills(args: tuple[int, tuple[str, str, str, str, str]], objs: dict[str, Pat
     src = tmp / f"m{i}_{Path(path).name}"
     src.write_text(text.replace(old, new), encoding="utf-8")
     obj = src.with_suffix(".o")
-    assert _compile(src, obj).wait(timeout=120) == 0, name
+    assert suite.compile(src, obj).wait(timeout=120) == 0, name
     exe = tmp / f"m{i}"
-    parts = [str(obj if p == path else objs[p]) for p in SOURCES]
-    subprocess.run(["gcc", *parts, "-o", str(exe)], check=True, timeout=120)
-    proc = subprocess.run([str(exe), selector], capture_output=True, timeout=120)
+    parts = [str(obj if p == path else objs[p]) for p in suite.sources]
+    subprocess.run(["gcc", *parts, *suite.ldflags, "-o", str(exe)], check=True, timeout=120)
+    proc = subprocess.run([str(exe), *([selector] if selector else [])], capture_output=True,
+                          timeout=120)
     return proc.returncode != 0
+
+
+def _survivors(suite: Suite, mutants: list[tuple[str, str, str, str, str]], tmp: Path
+               ) -> list[str]:
+    objs = {p: tmp / (p.replace("/", "_") + ".o") for p in suite.sources}
+    builds = [suite.compile(FIRMWARE / p, o) for p, o in objs.items()]
+    assert all(b.wait(timeout=120) == 0 for b in builds)
+    # the unmutated program passes: a mutant is killed by a test, not by a broken build
+    exe = tmp / "unmutated"
+    subprocess.run(["gcc", *map(str, objs.values()), *suite.ldflags, "-o", str(exe)],
+                   check=True, timeout=120)
+    assert subprocess.run([str(exe)], capture_output=True, timeout=300).returncode == 0
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        killed = list(pool.map(lambda m: _kills(suite, m, objs, tmp), enumerate(mutants)))
+    return [m[0] for m, k in zip(mutants, killed, strict=True) if not k]
 
 
 def test_host_tests_kill_the_core_mutants(tmp_path: Path) -> None:
     """Each mutant of the core (no sanitizers, -O1) makes its selected host tests fail."""
     require("gcc")
-    objs = {p: tmp_path / (p.replace("/", "_") + ".o") for p in SOURCES}
-    builds = [_compile(FIRMWARE / p, o) for p, o in objs.items()]
-    assert all(b.wait(timeout=120) == 0 for b in builds)
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        killed = list(pool.map(lambda m: _kills(m, objs, tmp_path), enumerate(MUTANTS)))
-    survivors = [m[0] for m, k in zip(MUTANTS, killed, strict=True) if not k]
+    survivors = _survivors(CORE, MUTANTS, tmp_path)
+    assert not survivors, f"mutants not killed: {survivors}"
+
+
+def test_board_test_kills_the_board_mutants(tmp_path: Path) -> None:
+    """Each mutant of the board layer makes tests/test_board.c fail on its register model."""
+    require("gcc")
+    survivors = _survivors(BOARD, BOARD_MUTANTS, tmp_path)
     assert not survivors, f"mutants not killed: {survivors}"
 
 
