@@ -15,13 +15,13 @@ zip:
 capture:
   duration_s: 120    # per run, s (~2900 sensor updates at 24.3 Hz)
   settle_s: 0.5      # s
-expect:   # the published table; actual update rate = payload bit/s / (24 x repeats)
+expect:   # the published table; its actual update rate = payload bit/s / (24 x repeats)
   - {odr_hz: 25, usart_baud: 57600, metric: payload_rate, value: 42000, tolerance_pct: 2}
   - {odr_hz: 25, usart_baud: 57600, metric: repeats, value: 72, tolerance_pct: 2}
-  - {odr_hz: 25, usart_baud: 57600, metric: update_rate, value: 24.31, tolerance_pct: 2}
+  - {odr_hz: 25, usart_baud: 57600, metric: actual_update_rate, value: 24.31, tolerance_pct: 2}
   - {odr_hz: 25, usart_baud: 19200, metric: payload_rate, value: 14000, tolerance_pct: 2}
   - {odr_hz: 25, usart_baud: 19200, metric: repeats, value: 24, tolerance_pct: 2}
-  - {odr_hz: 25, usart_baud: 19200, metric: update_rate, value: 24.31, tolerance_pct: 2}
+  - {odr_hz: 25, usart_baud: 19200, metric: actual_update_rate, value: 24.31, tolerance_pct: 2}
   - {odr_hz: 100, usart_baud: 19200, metric: payload_rate, value: 14000, tolerance_pct: 2}
   - {odr_hz: 100, usart_baud: 19200, metric: repeats, value: 6, tolerance_pct: 2}
-  - {odr_hz: 100, usart_baud: 19200, metric: update_rate, value: 97.22, tolerance_pct: 2}
+  - {odr_hz: 100, usart_baud: 19200, metric: actual_update_rate, value: 97.22, tolerance_pct: 2}

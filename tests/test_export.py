@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,8 @@ import yaml
 
 from benchctl.analysis import analyze_samples
 from benchctl.report.compute import curves as cv
+from benchctl.report.compute.analyse import fill_report
+from benchctl.report.compute.outcome import from_recording
 from benchctl.report.model import RunReport
 from benchctl.report.tools.export import export_runs, metrics_csv_text, run_key
 from benchctl.report.tools.kalibr import G, kalibr_yaml
@@ -26,8 +29,10 @@ def recording():
 
 
 def _run(rec) -> RunReport:
+    """The report of ``rec`` as ``benchctl analyze`` builds it (metrics, uncertainties)."""
     r = RunReport(path="x.h5", run_id="abcd", index=3, status="complete",
-                  metrics={"noise_density": rec.noise_density_ug_rthz, "frame_rate": 100.0})
+                  metrics={"frame_rate": 100.0})
+    fill_report(r, from_recording(rec))
     r.curves = cv.recording_curves(rec)
     return r
 
@@ -73,8 +78,15 @@ def test_export_csv_and_npz(tmp_path: Path, recording) -> None:
         assert np.array_equal(z["adev.tau_s"], recording.allan.tau_s)
         assert str(z["adev.adev_g.unit"]) == "g"
     text = metrics_csv_text([run])
-    assert text.splitlines()[0] == "index,run_id,metric,value,unit"
+    assert text.splitlines()[0] == ("index,run_id,metric,value,unit,uncertainty,stderr,low,high,"
+                                    "confidence,upper_bound")
     assert any(line.startswith("3,abcd,noise_density,") for line in text.splitlines())
+    rows = {r["metric"]: r for r in csv.DictReader(io.StringIO(text))}
+    n = rows["velocity_random_walk"]  # white noise: N supported, with its 1σ interval
+    assert n["uncertainty"] == "interval" and n["confidence"] == "0.683"
+    assert float(n["low"]) < float(n["value"]) < float(n["high"])
+    bounded = [r for r in rows.values() if r["uncertainty"] == "upper_bound"]
+    assert bounded and all(r["value"] == "" and float(r["upper_bound"]) > 0 for r in bounded)
 
 
 def test_export_rejects_unknown_kind_and_format(tmp_path: Path, recording) -> None:

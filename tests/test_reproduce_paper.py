@@ -1,8 +1,11 @@
 """The published ODR/baud table, reproduced end to end on the calibrated simulated bench.
 
 ``benchctl run campaigns/odr_sweep.yaml --out TMP`` (configs/paper_bench.yaml, sim://) and then
-``benchctl report TMP --check``; report.json must hold the published figures within 2 %, and
-the campaign's ``expect:`` block (the same table) must be met, every entry ``ok``:
+``benchctl report TMP --check``; report.json must hold the published figures within 2 % (the
+paper's actual update rate is its formula payload / (24 x repeats): ``actual_update_rate``),
+and the campaign's ``expect:`` block (the same table) must be met, every entry ``ok``. The
+headline ``update_rate`` (phase-connected fit) is the bench's true update rate, 0.972 x ODR
+(configs/paper_bench.yaml's clock factor), within 1e-6 and 5 of its standard errors:
 
 =========  ======  =================  =======  ===================
 ODR (Hz)   baud    payload bits/s     repeats  actual update (Hz)
@@ -58,8 +61,15 @@ def test_odr_sweep_reproduces_the_published_table(tmp_path: Path) -> None:
         assert r["status"] == "complete" and r["raw_matches_stored"] is True
         assert m["payload_rate"] == pytest.approx(bits, rel=0.02), key
         assert m["repeats"] == pytest.approx(repeats, rel=0.02), key
-        assert m["update_rate"] == pytest.approx(rate, rel=0.02), key
-        assert r["metrics"]["update_rate"]["unit"] == "Hz"
+        assert m["actual_update_rate"] == pytest.approx(rate, rel=0.02), key
+        headline = r["metrics"]["update_rate"]
+        assert headline["unit"] == "Hz" and headline["uncertainty"] == "stderr"
+        truth = 0.972 * key[0]
+        assert headline["value"] == pytest.approx(truth, rel=1e-6), key
+        assert abs(headline["value"] - truth) <= 5 * headline["stderr"], key
+        low, high = r["metrics"]["actual_update_rate"]["low"], r["metrics"]["actual_update_rate"][
+            "high"]  # the bound of the integer-repeat formula holds the true rate
+        assert low < truth < high, key
         seen.add(key)
     assert seen == set(PUBLISHED)
     # the campaign's expect: block carries the same table; every expectation is met
@@ -68,7 +78,8 @@ def test_odr_sweep_reproduces_the_published_table(tmp_path: Path) -> None:
     got = {(by_run[e["index"]], e["metric"]): e for e in doc["expectations"]}
     assert len(doc["expectations"]) == len(got) == 9
     for key, (bits, repeats, rate) in PUBLISHED.items():
-        for metric, value in (("payload_rate", bits), ("repeats", repeats), ("update_rate", rate)):
+        for metric, value in (("payload_rate", bits), ("repeats", repeats),
+                              ("actual_update_rate", rate)):
             e = got[(key, metric)]
             assert e["ok"] is True and e["expected"] == value, (key, e)
             assert abs(e["difference_pct"]) <= 2 and e["tolerance_pct"] == 2

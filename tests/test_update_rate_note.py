@@ -1,6 +1,6 @@
-"""``update_rate`` (the bench's formula: payload ÷ 24·mean repeats) is checked against the
-phase-connected fit: when they disagree beyond their standard errors the run gets a note
-(report.html, report.json ``notes``) instead of a silently biased headline rate."""
+"""``update_rate_mean_repeats`` (payload ÷ 24·mean repeats) is checked against the phase-connected
+``update_rate``: when they disagree beyond their standard errors the run gets a note qualifying
+the mean-repeats number (report.html, report.json ``notes`` and the metric's ``caveats``)."""
 
 from __future__ import annotations
 
@@ -36,13 +36,19 @@ def test_interference_biases_the_mean_estimate_and_the_run_says_so() -> None:
     ra, truth = _run(coupling=True)
     assert ra.update_rate.update_rate_hz == pytest.approx(truth.update_rate_hz, rel=1e-5)
     assert abs(ra.effective_update_hz_mean / truth.update_rate_hz - 1) > 1e-3
-    notes = from_run_analysis(ra).notes
-    assert any(n.startswith("update_rate from the mean repeats") and "use update_rate_fit" in n
+    out = from_run_analysis(ra)
+    notes = out.notes
+    assert any(n.startswith("update_rate_mean_repeats (") and "update_rate is not affected" in n
                for n in notes), notes
+    assert out.caveats["update_rate_mean_repeats"] == [n for n in notes
+                                                       if n.startswith("update_rate_mean")]
+    # the headline is the phase-connected fit, with its standard error
+    assert out.metrics["update_rate"] == pytest.approx(truth.update_rate_hz, rel=1e-5)
+    assert out.uncertainty["update_rate"].stderr == ra.update_rate.update_rate_stderr_hz
 
 
 def test_no_note_when_the_mean_estimate_agrees() -> None:
     ra, truth = _run(coupling=False)
     assert ra.update_rate.update_rate_hz == pytest.approx(truth.update_rate_hz, rel=1e-5)
     notes = from_run_analysis(ra).notes
-    assert not any(n.startswith("update_rate from the mean repeats") for n in notes), notes
+    assert not any(n.startswith("update_rate_mean_repeats") for n in notes), notes

@@ -1,9 +1,10 @@
-"""``benchctl compare A B [--tolerance METRIC=PCT …] [--out FILE.html] [--json]``.
+"""``benchctl compare A B [--tolerance METRIC=PCT|METRIC=Kσ …] [--out FILE.html] [--json]``.
 
 A and B are results directories (as for ``benchctl report``) or run files (as for ``benchctl
 analyze``); both are analysed from their raw bytes, runs are paired (run id, else settings) and
-every metric both runs of a pair have is shown with its difference and % difference. Exit 1
-when a ``--tolerance`` is breached. Thin: see :mod:`benchctl.report.tools.compare`.
+every metric both runs of a pair have is shown with its standard errors, its difference, %
+difference and difference in standard errors. Exit 1 when a ``--tolerance`` is breached or
+cannot judge a pair. Thin: see :mod:`benchctl.report.tools.compare`.
 """
 
 from __future__ import annotations
@@ -40,8 +41,9 @@ def register(app: typer.Typer) -> None:
         b: Annotated[Path, typer.Argument(help="results directory or run file B")],
         tolerance: Annotated[
             list[str] | None,
-            typer.Option("--tolerance", help="METRIC=PCT: exit 1 when |% difference| > PCT "
-                         "(repeatable)"),
+            typer.Option("--tolerance", help="METRIC=PCT: exit 1 when |% difference| > PCT; "
+                         "METRIC=Kσ (or Ksigma): when |B − A| > K combined standard errors "
+                         "(repeatable; both for one metric: the larger allowance)"),
         ] = None,
         out: Annotated[
             Path | None,
@@ -84,8 +86,10 @@ def register(app: typer.Typer) -> None:
             if not as_json:
                 print(f"wrote {out}")
         n = len(cmp.breaches)
+        unjudged = sum(r.verdict == "UNJUDGED" for _, r in cmp.breaches)
         if not as_json:
             print(f"compare: {len(cmp.pairs)} pairs, {n} tolerance breaches"
+                  + (f" ({unjudged} unjudged)" if unjudged else "")
                   + (f" ({len(tolerances)} tolerances)" if tolerances else ""))
         if n:
             sys.exit(EXIT_RUNS_FAILED)  # not typer.Exit (see commands/report.py)

@@ -8,6 +8,7 @@ consumed by the renderers in :mod:`benchctl.report` (HTML, JSON, CSV, terminal).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from statistics import NormalDist
 from typing import Any
 
 import numpy as np
@@ -25,13 +26,58 @@ class Series:
     hi: np.ndarray | None = None
 
 
+#: the two-sided level of ±1σ of a normal distribution (0.683 in settings and labels)
+ONE_SIGMA = 0.6826894921370859
+#: kinds of :class:`Uncertainty`
+UNCERTAINTY_KINDS = ("stderr", "interval", "bound", "range", "upper_bound")
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """How well one metric value is known (every number in the metric's unit).
+
+    ``kind``: ``"stderr"`` — value ± ``stderr``, a 1σ standard error; ``"interval"`` — the
+    two-sided ``confidence`` interval ``low``…``high`` (0.683: the 1σ-equivalent one, may be
+    asymmetric); ``"bound"`` — limits ``low``…``high`` the value cannot leave by construction
+    (not a statistical interval); ``"range"`` — the values ``low``…``high`` the data cannot
+    tell from this one (a grid's points, not a statistical interval); ``"upper_bound"`` — no
+    value, only ``upper_bound`` (a fit term the data do not support). ``supported``: fit terms
+    only; ``dof``: degrees of freedom behind the interval (None: not stated)."""
+
+    kind: str
+    stderr: float | None = None
+    low: float | None = None
+    high: float | None = None
+    confidence: float | None = None
+    upper_bound: float | None = None
+    supported: bool | None = None
+    dof: float | None = None
+
+    def sigma(self) -> float | None:
+        """The 1σ-equivalent standard error: ``stderr``, else half the interval over the
+        normal quantile of its confidence (a 68.3 % interval, the ±1σ one: its half-width);
+        None for bounds and ranges (they are not statistical)."""
+        if self.kind == "stderr":
+            return self.stderr
+        if self.kind != "interval" or self.low is None or self.high is None:
+            return None
+        level = self.confidence or ONE_SIGMA
+        z = 1.0 if abs(level - ONE_SIGMA) < 1e-3 else NormalDist().inv_cdf(0.5 + level / 2)
+        return (self.high - self.low) / 2 / z
+
+
 @dataclass
 class FitTerm:
-    """One fitted noise term: name, value (None: not resolved), unit."""
+    """One IEEE 952 noise term (µg-based ``unit``): ``value`` with its 1σ interval
+    ``low``…``high`` when the data support it, else ``value`` None and ``upper_bound``."""
 
     name: str
     value: float | None
     unit: str
+    low: float | None = None
+    high: float | None = None
+    upper_bound: float | None = None
+    supported: bool = True
 
 
 @dataclass
@@ -45,11 +91,17 @@ class RunReport:
     error: str | None = None
     settings: dict[str, Any] = field(default_factory=dict)
     metrics: dict[str, float | int | None] = field(default_factory=dict)
+    #: how well each metric is known (metric name -> Uncertainty; absent: none computed)
+    uncertainty: dict[str, Uncertainty] = field(default_factory=dict)
     #: one line on whether re-decoding the raw bytes reproduced the stored samples
     raw_check: str = ""
     raw_matches: bool | None = None
-    #: remarks of the analysis (e.g. why a quantity is not observable)
+    #: remarks of the analysis (e.g. why a quantity is not observable), one sentence each
     notes: list[str] = field(default_factory=list)
+    #: notes that qualify particular numbers (metric name -> note texts, each also in
+    #: ``notes``), e.g. "the model does not describe the data" for the fit terms: shown at
+    #: the number and never moved to the campaign's notes
+    caveats: dict[str, list[str]] = field(default_factory=dict)
     #: time-series excerpt: x = time in s, y = acceleration in g
     excerpt: Series | None = None
     #: amplitude spectral density: x = frequency in Hz, y = µg/√Hz
@@ -101,6 +153,8 @@ class ExpectationResult:
     ok: bool
     #: position of the expectation in the campaign's ``expect:`` list
     position: int = 0
+    #: how well ``measured`` is known (the run's uncertainty of the metric; None: none)
+    measured_uncertainty: Uncertainty | None = None
 
 
 @dataclass(frozen=True)
@@ -147,6 +201,9 @@ class CampaignReport:
     mechanism: MechanismVerdict | None = None
     #: the filter before/after table across runs (:mod:`benchctl.report.compute.filters_campaign`)
     filters_campaign: list[dict[str, Any]] = field(default_factory=list)
+    #: notes about the campaign as a whole: the campaign copy's provenance, and run notes
+    #: that every analysed run had (:mod:`benchctl.report.compute.notes`), once
+    notes: list[str] = field(default_factory=list)
 
     @property
     def good_runs(self) -> list[RunReport]:

@@ -9,8 +9,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from benchctl.report.metrics import METRICS
-from benchctl.report.model import CampaignReport, RunReport
+from benchctl.report.metrics import METRICS, stated_uncertainty
+from benchctl.report.model import CampaignReport, RunReport, Uncertainty
 
 #: Run settings shown in tables: (RunSpec field, column name, unit).
 SETTING_COLUMNS: tuple[tuple[str, str, str], ...] = (
@@ -47,18 +47,65 @@ class Table:
     rows: list[dict[str, Any]]
 
 
+@dataclass(frozen=True)
+class Measured:
+    """A metric cell: its value (None: only bounded) and how well it is known."""
+
+    value: float | int | None
+    uncertainty: Uncertainty | None = None
+    integer: bool = False
+
+    def text(self, compact: bool = False) -> str:
+        """:func:`measured_text` of the cell."""
+        return measured_text(self.value, self.uncertainty, self.integer, compact)
+
+
+#: uncertainty kind -> the summary.csv columns it fills (suffixes of the metric name)
+CSV_PARTS: dict[str, tuple[str, ...]] = {
+    "stderr": ("stderr",), "interval": ("low", "high"), "bound": ("low", "high"),
+    "range": ("low", "high"), "upper_bound": ("upper_bound",),
+}
+#: how the table cells write an uncertainty (terminal legend, page note)
+LEGEND = ("± s: 1σ standard error; v (a…b): the metric's interval (68.3 % unless "
+          "docs/report.md says otherwise), bound or range; ≤ b: upper bound of a fit term the "
+          "data do not support")
+
+
 def metric_names_present(runs: list[RunReport]) -> list[str]:
-    """Registry metric names that at least one run has a value for, in registry order."""
+    """Registry metric names that at least one run has a value (or an upper bound) for, in
+    registry order."""
     have = {k for r in runs for k, v in r.metrics.items() if v is not None}
+    have |= {k for r in runs for k in r.uncertainty}
     return [name for name in METRICS if name in have]
 
 
-def summary_table(report: CampaignReport) -> Table:
-    """One row per run: identity, settings, status and every metric (with units)."""
+def uncertainty_parts(runs: list[RunReport], name: str) -> list[str]:
+    """The summary.csv uncertainty columns of metric ``name`` that some run fills
+    (``stderr``, ``low``, ``high``, ``upper_bound``), in that order."""
+    kinds = {r.uncertainty[name].kind for r in runs if name in r.uncertainty}
+    parts = {p for k in kinds for p in CSV_PARTS.get(k, ())}
+    return [p for p in ("stderr", "low", "high", "upper_bound") if p in parts]
+
+
+def _part(u: Uncertainty | None, part: str) -> float | None:
+    if u is None or part not in CSV_PARTS.get(u.kind, ()):
+        return None
+    return getattr(u, part)
+
+
+def summary_table(report: CampaignReport, split: bool = False) -> Table:
+    """One row per run: identity, settings, status and every metric (with units).
+
+    ``split`` (summary.csv): each metric a plain value, its uncertainty in columns of its own
+    (``<metric>_stderr``, ``_low``, ``_high``, ``_upper_bound``: those some run has); else
+    (screens) each metric cell a :class:`Measured`."""
     cols = [Column("index", "index"), Column("run_id", "run_id"), Column("status", "status")]
     cols += [Column(f"set.{key}", name, unit) for key, name, unit in SETTING_COLUMNS]
     names = metric_names_present(report.runs)
-    cols += [Column(n, n, METRICS[n].unit) for n in names]
+    parts = {n: uncertainty_parts(report.runs, n) for n in names} if split else {}
+    for n in names:
+        cols.append(Column(n, n, METRICS[n].unit))
+        cols += [Column(f"{n}.{p}", f"{n}_{p}", METRICS[n].unit) for p in parts.get(n, ())]
     # the campaign's expect: entries judged for each run: "ok" / "FAIL" (empty: not matched)
     judged: dict[tuple[int, str], str] = {}
     metric_of: dict[int, str] = {}
@@ -72,7 +119,12 @@ def summary_table(report: CampaignReport) -> Table:
         for key, _, _ in SETTING_COLUMNS:
             row[f"set.{key}"] = run.settings.get(key)
         for n in names:
-            row[n] = run.metrics.get(n)
+            v, u = run.metrics.get(n), run.uncertainty.get(n)
+            if split:
+                row[n] = v
+                row.update({f"{n}.{p}": _part(u, p) for p in parts[n]})
+            else:
+                row[n] = Measured(v, u, METRICS[n].integer) if v is not None or u else None
         for i in metric_of:
             row[f"expect.{i}"] = judged.get((i, run.run_id))
         rows.append(row)
@@ -106,15 +158,22 @@ def failures_table(report: CampaignReport) -> Table:
 
 
 def run_metrics_table(run: RunReport) -> Table:
-    """Metric / value / unit rows of one run (only metrics with a value)."""
-    cols = [Column("metric", "metric"), Column("value", "value"), Column("unit", "unit"),
-            Column("meaning", "meaning")]
-    rows = [
-        {"metric": n, "value": run.metrics[n], "unit": METRICS[n].unit,
-         "meaning": METRICS[n].description}
-        for n in METRICS
-        if run.metrics.get(n) is not None
-    ]
+    """Metric / value (with its uncertainty: :func:`measured_text`) / what the uncertainty is
+    / unit / caveat / meaning rows of one run (metrics with a value or an upper bound);
+    ``caveat``: the numbers of the run's notes that qualify the metric."""
+    cols = [Column("metric", "metric"), Column("value", "value"),
+            Column("uncertainty", "uncertainty"), Column("unit", "unit"),
+            Column("caveat", "caveat"), Column("meaning", "meaning")]
+    rows = []
+    for n, m in METRICS.items():
+        v, u = run.metrics.get(n), run.uncertainty.get(n)
+        if v is None and u is None:
+            continue
+        notes = [run.notes.index(t) + 1 for t in run.caveats.get(n, ()) if t in run.notes]
+        rows.append({"metric": n, "value": Measured(v, u, m.integer),
+                     "uncertainty": uncertainty_kind(u) if u else stated_uncertainty(n),
+                     "unit": m.unit, "caveat": ", ".join(f"note {k}" for k in notes),
+                     "meaning": m.description})
     return Table(cols, rows)
 
 
@@ -128,9 +187,13 @@ EXPECT_COLUMNS: tuple[Column, ...] = (
 
 
 def expectations_table(report: CampaignReport) -> Table:
-    """One row per (expectation, matching run): measured vs expected, difference, verdict."""
+    """One row per (expectation, matching run): measured (a :class:`Measured`, with its
+    uncertainty) vs expected, difference, verdict."""
     rows = [{"index": e.index, "run_id": e.run_id, "metric": e.metric, "unit": e.unit,
-             "expected": e.expected, "measured": e.measured, "difference": e.difference,
+             "expected": e.expected,
+             "measured": None if e.measured is None else Measured(e.measured,
+                                                                  e.measured_uncertainty),
+             "difference": e.difference,
              "difference_pct": e.difference_pct, "tolerance": e.tolerance,
              "verdict": "ok" if e.ok else "FAIL"} for e in report.expectations]
     return Table(list(EXPECT_COLUMNS), rows)
@@ -155,8 +218,68 @@ def fmt(value: Any, integer: bool = False) -> str:
     return str(value)
 
 
-def cell_text(col: Column, value: Any) -> str:
-    """Format a cell knowing its column (integer metrics print without decimals)."""
+def plus_minus(value: float, err: float) -> str:
+    """``value ± err``: err to 2 significant digits, value to the same decimal place."""
+    if not (math.isfinite(value) and math.isfinite(err)) or err <= 0:
+        return f"{fmt(value)} ± {fmt(err)}"
+    dec = max(0, 1 - math.floor(math.log10(err)))
+    return f"{value:.{dec}f} ± {err:.{dec}f}"
+
+
+def measured_text(value: float | int | None, u: Uncertainty | None, integer: bool = False,
+                  compact: bool = False) -> str:
+    """A value with its uncertainty: ``v ± s`` (1σ standard error), ``v (a…b)`` (an interval
+    or a bound), ``≤ b`` (an upper bound only); ``compact``: without spaces."""
+    if value is None:
+        if u is not None and u.kind == "upper_bound" and u.upper_bound is not None:
+            text = f"≤ {fmt(u.upper_bound)}"
+        else:
+            return ""
+    elif u is None:
+        return fmt(value, integer)
+    elif u.kind == "stderr" and u.stderr is not None:
+        text = plus_minus(float(value), u.stderr)
+    elif u.low is not None and u.high is not None:
+        text = f"{fmt(value, integer)} ({fmt(u.low)}…{fmt(u.high)})"
+    else:
+        return fmt(value, integer)
+    return text.replace(" ", "") if compact else text
+
+
+def uncertainty_kind(u: Uncertainty) -> str:
+    """What the uncertainty shown with a value is: ``1σ standard error``, ``68.3 % interval
+    (3400 dof)``, ``bound``, ``range``, ``upper bound: the data do not support the term``."""
+    if u.kind == "stderr":
+        return "1σ standard error"
+    if u.kind == "upper_bound":
+        return "upper bound: the data do not support the term"
+    if u.kind == "interval":
+        dof = "" if u.dof is None else f" ({fmt(float(u.dof))} dof)"
+        return f"{100 * (u.confidence or 0.683):.1f} % interval{dof}"
+    return u.kind
+
+
+def uncertainty_text(u: Uncertainty) -> str:
+    """What the uncertainty is, in words: ``± 0.00031 (1σ standard error)``, ``68.3 %
+    interval 289.1…294 (3400 dof)``, ``bound 85.2…97.3``, ``upper bound 12.3 (the data do not
+    support the term)``."""
+    if u.kind == "stderr" and u.stderr is not None:
+        return f"± {fmt(u.stderr)} (1σ standard error)"
+    if u.kind == "upper_bound" and u.upper_bound is not None:
+        return f"upper bound {fmt(u.upper_bound)} (the data do not support the term)"
+    if u.low is None or u.high is None:
+        return ""
+    if u.kind in ("bound", "range"):
+        return f"{u.kind} {fmt(u.low)}…{fmt(u.high)}"
+    dof = "" if u.dof is None else f" ({fmt(float(u.dof))} dof)"
+    return f"{100 * (u.confidence or 0.683):.1f} % interval {fmt(u.low)}…{fmt(u.high)}{dof}"
+
+
+def cell_text(col: Column, value: Any, compact: bool = False) -> str:
+    """Format a cell knowing its column (integer metrics print without decimals; a
+    :class:`Measured` with its uncertainty)."""
+    if isinstance(value, Measured):
+        return value.text(compact)
     m = METRICS.get(col.key)
     return fmt(value, integer=bool(m and m.integer))
 

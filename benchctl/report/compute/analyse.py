@@ -18,7 +18,7 @@ from benchctl.bench import adxl346, timing
 from benchctl.bench.config import BenchConfig
 from benchctl.report.compute.curves import run_curves
 from benchctl.report.compute.outcome import Outcome, from_run_analysis, settings_from
-from benchctl.report.model import FitTerm, RunReport, Series
+from benchctl.report.model import RunReport, Series, Uncertainty
 from benchctl.report.reduce import reduce_mean_power
 
 if TYPE_CHECKING:
@@ -93,18 +93,37 @@ def analyse_run(base: RunReport, run: RunData, decoded: DecodedRun,
     m["duration"] = int(ticks) / float(tick_hz)
     if pred is not None:  # the profile's prediction, not the analysis' assumption
         m["predicted_update_rate"] = pred.update_rate_hz
-    nominal = adxl346.nominal_odr_hz(spec.odr_hz)
-    rate = m.get("update_rate_fit") or m.get("update_rate_beat") or m.get("update_rate")
-    m["update_rate_error"] = None if rate is None else (float(rate) / nominal - 1.0) * 100.0
+    _rate_error(base, adxl346.nominal_odr_hz(spec.odr_hz))
     n = min(EXCERPT_SAMPLES, decoded.samples.size)
     base.excerpt = Series(np.arange(n) / ra.frame_rate_hz,
                           decoded.samples[:n].astype(np.float64) / lsb_per_g)
     return base
 
 
+#: update rates, best first, for update_rate_error
+RATE_SOURCES = ("update_rate", "update_rate_beat", "update_rate_mean_repeats")
+
+
+def _rate_error(run: RunReport, nominal_hz: float) -> None:
+    """``update_rate_error`` (%) from the best update rate the run has, with its standard
+    error in % of the nominal ODR."""
+    name = next((n for n in RATE_SOURCES if run.metrics.get(n) is not None), None)
+    rate = None if name is None else run.metrics[name]
+    if name is None or rate is None:
+        run.metrics["update_rate_error"] = None
+        return
+    run.metrics["update_rate_error"] = (float(rate) / nominal_hz - 1.0) * 100.0
+    u = run.uncertainty.get(name)
+    se = None if u is None else u.sigma()
+    if se is not None:
+        run.uncertainty["update_rate_error"] = Uncertainty("stderr", stderr=100.0 * se / nominal_hz)
+
+
 def fill_report(report: RunReport, out: Outcome) -> None:
     """Copy an analysis outcome into the run's report (plot arrays reduced)."""
     report.metrics.update(out.metrics)
+    report.uncertainty.update(out.uncertainty)
+    report.caveats = {k: list(v) for k, v in out.caveats.items()}
     report.peaks_hz = list(out.peaks_hz)
     report.notes = list(out.notes)
     if out.psd_freq_hz is not None and out.asd_ug_rthz is not None:
@@ -113,7 +132,7 @@ def fill_report(report: RunReport, out: Outcome) -> None:
     if out.tau_s is not None and out.adev_ug is not None and out.tau_s.size:
         report.adev = Series(out.tau_s, out.adev_ug, out.adev_lo_ug, out.adev_hi_ug)
         report.adev_fits = dict(out.adev_fits_ug)
-    report.fit_terms = [FitTerm(n, v, u) for n, v, u in out.fit_terms]
+    report.fit_terms = list(out.fit_terms)
     report.filters = list(out.filters)
 
 

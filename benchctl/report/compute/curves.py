@@ -90,7 +90,10 @@ def ieee952_curve(fit: Any, tau_s: np.ndarray) -> Curve:
     """The IEEE 952 model ADEV (g) over the τ of ``tau_s`` inside the fit range only."""
     tau = _in_range(np.asarray(tau_s, dtype=float), fit.tau_min_s, fit.tau_max_s)
     attrs: dict[str, Any] = {"tau_min_s": float(fit.tau_min_s), "tau_max_s": float(fit.tau_max_s),
-                             "chi2_per_dof": float(fit.chi2_per_dof)}
+                             "chi2_per_dof": float(fit.chi2_per_dof),
+                             "model_adequate": bool(fit.model_adequate),
+                             "n_points": int(fit.n_points),
+                             "systematic_floor": float(fit.systematic_floor)}
     for name, t in fit.terms.items():
         attrs[f"{name}_unit"] = t.unit
         attrs[f"{name}_supported"] = bool(t.supported)

@@ -91,7 +91,8 @@ def evaluate(runs: Sequence[RunReport], expect: Sequence[ExpectSpec]) -> list[Ex
                 index=run.index, run_id=run.run_id, metric=spec.metric,
                 unit=unit_of(spec.metric), expected=spec.value, measured=measured,
                 difference=diff, difference_pct=pct, tolerance=allowed,
-                tolerance_pct=spec.tolerance_pct, ok=ok, position=pos))
+                tolerance_pct=spec.tolerance_pct, ok=ok, position=pos,
+                measured_uncertainty=run.uncertainty.get(spec.metric)))
     return results
 
 

@@ -14,7 +14,7 @@ from typing import Any
 
 from benchctl.campaign.validation import field_path
 from benchctl.errors import ConfigError
-from benchctl.report.metrics import METRICS
+from benchctl.report.metrics import METRICS, renamed_hint
 from benchctl.report.model import RunReport
 
 
@@ -93,8 +93,8 @@ def check_known(limits: Sequence[Any], where: Any = None, section: str = "limits
     lines = []
     for i, name in bad:
         prefix = f"{where((section, i, 'metric'))}: " if where else ""
-        lines.append(f"{prefix}{field_path((section, i, 'metric'))}: unknown metric {name!r} "
-                     f"(allowed: {allowed})")
+        lines.append(f"{prefix}{field_path((section, i, 'metric'))}: unknown metric {name!r}"
+                     f"{renamed_hint(name)} (allowed: {allowed})")
     raise ConfigError("\n".join(lines))
 
 

@@ -15,11 +15,14 @@ from typing import Any
 import numpy as np
 
 from benchctl.analysis import AnalysisSettings, RecordingAnalysis, RunAnalysis
+from benchctl.report.compute import uncertainty as unc
+from benchctl.report.metrics import RAW_OF
+from benchctl.report.model import FitTerm, Uncertainty
 
 UG = 1e6  # g -> µg
 #: relative difference above which a host-clock rate is not a measurement of the stream
 HOST_RATE_TOLERANCE = 0.05
-#: update_rate (mean repeats) vs update_rate_fit: combined standard errors allowed before a note
+#: update_rate_mean_repeats vs update_rate: combined standard errors allowed before a note
 MEAN_RATE_SIGMAS = 3.0
 
 #: IEEE 952 term -> (metric name, unit of the metric; the analysis unit is the same in g).
@@ -38,13 +41,21 @@ BENCH_TERMS: dict[str, tuple[str, str]] = {
     "a4_g_per_s": ("bench_a4", "µg/s"),
     "a5_g_per_s2": ("bench_a5", "µg/s²"),
 }
+#: metrics an IEEE 952 fit's warnings qualify (each with the record's suffix)
+FIT_METRICS: tuple[str, ...] = (
+    "fit_chi2_per_dof", "fit_model_adequate", "white_noise_density",
+    *(m for m, _ in IEEE_TERMS.values()))
+#: the name of the raw record in notes
+RAW_RECORD = "raw record (torn spikes kept)"
 
 
 @dataclass
 class Outcome:
-    """Named metrics and plot arrays of one analysed record (units in the names)."""
+    """Named metrics, their uncertainties and plot arrays of one analysed record (units in
+    the names; :mod:`benchctl.report.metrics`)."""
 
     metrics: dict[str, float | int | None] = field(default_factory=dict)
+    uncertainty: dict[str, Uncertainty] = field(default_factory=dict)
     peaks_hz: list[float] = field(default_factory=list)
     psd_freq_hz: np.ndarray | None = None
     asd_ug_rthz: np.ndarray | None = None
@@ -53,10 +64,27 @@ class Outcome:
     adev_lo_ug: np.ndarray | None = None
     adev_hi_ug: np.ndarray | None = None
     adev_fits_ug: dict[str, np.ndarray] = field(default_factory=dict)
-    fit_terms: list[tuple[str, float | None, str]] = field(default_factory=list)
+    fit_terms: list[FitTerm] = field(default_factory=list)
     #: before/after rows of the noise-reduction filters (:func:`filter_rows`)
     filters: list[dict[str, Any]] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    #: metric name -> notes that qualify it (each also in ``notes``)
+    caveats: dict[str, list[str]] = field(default_factory=dict)
+
+    def put(self, name: str, value: float | int | None, u: Uncertainty | None = None) -> None:
+        """Set metric ``name`` and its uncertainty (None: none computed)."""
+        self.metrics[name] = value
+        if u is not None:
+            self.uncertainty[name] = u
+        else:
+            self.uncertainty.pop(name, None)
+
+    def note(self, text: str, about: tuple[str, ...] = ()) -> None:
+        """Add a note; ``about``: the metrics it qualifies (a caveat shown at the number)."""
+        if text not in self.notes:
+            self.notes.append(text)
+        for name in about:
+            self.caveats.setdefault(name, []).append(text)
 
 
 def settings_from(section: dict[str, Any] | None) -> AnalysisSettings:
@@ -64,31 +92,52 @@ def settings_from(section: dict[str, Any] | None) -> AnalysisSettings:
     return AnalysisSettings.model_validate(section or {})
 
 
-def _noise_metrics(rec: RecordingAnalysis, suffix: str = "") -> dict[str, float | int | None]:
+def _noise(rec: RecordingAnalysis, out: Outcome, suffix: str = "") -> None:
     """The noise metrics of one record (µg-based units; the names of
-    :data:`benchctl.report.metrics.RAW_OF`) + ``suffix``."""
-    m: dict[str, float | int | None] = {"noise_density": rec.noise_density_ug_rthz}
+    :data:`benchctl.report.metrics.RAW_OF` + ``suffix``), their uncertainties, and the fit
+    warnings as notes qualifying them."""
+    ci = rec.noise_density_ci_ug_rthz
+    out.put(f"noise_density{suffix}", rec.noise_density_ug_rthz,
+            None if ci is None else unc.interval(ci[0], ci[1], 0.683, rec.noise_density_dof))
     av = rec.allan
-    if av.adev_g.size and np.any(np.isfinite(av.adev_g)):
-        k = int(np.nanargmin(av.adev_g))
-        m["adev_min"] = float(av.adev_g[k]) * UG
-        m["tau_at_adev_min"] = float(av.tau_s[k])
+    found = unc.adev_minimum(av)
+    if found is not None:
+        k, dev_ci, tau_range = found
+        out.put(f"adev_min{suffix}", float(av.adev_g[k]) * UG, dev_ci)
+        out.put(f"tau_at_adev_min{suffix}", float(av.tau_s[k]), tau_range)
+    where = f" of the {RAW_RECORD}" if suffix else ""
     if rec.fit is not None:
-        for name, term in rec.fit.terms.items():
-            m[IEEE_TERMS[name][0]] = None if term.value is None else term.value * UG
-        m["white_noise_density"] = rec.fit.white_density_one_sided_ug_rthz
+        fit = rec.fit
+        for name, t in fit.terms.items():
+            metric = IEEE_TERMS[name][0] + suffix
+            out.put(metric, t.value * UG if t.supported and t.value is not None else None,
+                    unc.term(t))
+        n = fit.terms.get("N")
+        if n is not None:
+            out.put(f"white_noise_density{suffix}", fit.white_density_one_sided_ug_rthz,
+                    unc.scaled(unc.term(n), math.sqrt(2.0)))
+        out.put(f"fit_chi2_per_dof{suffix}", float(fit.chi2_per_dof))
+        out.put(f"fit_model_adequate{suffix}", int(bool(fit.model_adequate)))
+        about = tuple(m + suffix for m in FIT_METRICS)
+        for w in fit.warnings:
+            out.note(f"noise fit{where}: {w}", about)
     if rec.bench_fit is not None:
         for attr, (metric, _unit) in BENCH_TERMS.items():
-            m[metric] = getattr(rec.bench_fit, attr) * UG
-    return {f"{k}{suffix}": v for k, v in m.items()}
+            out.put(metric + suffix, getattr(rec.bench_fit, attr) * UG)
+        about = tuple(m + suffix for m, _ in BENCH_TERMS.values())
+        for w in rec.bench_fit.warnings:
+            out.note(f"bench model{where}: {w}", about)
+    for n_text in rec.notes:
+        out.note(f"the {RAW_RECORD}: {n_text}" if suffix else n_text)
 
 
 def _recording(rec: RecordingAnalysis, out: Outcome) -> None:
-    m = out.metrics
-    m.update(_noise_metrics(rec))
+    _noise(rec, out)
     out.filters = filter_rows(rec)
-    m["peak_count"] = int(rec.lines.freq_hz.size)
-    m["peak_spacing"] = rec.comb.spacing_hz if rec.comb.found else None
+    out.put("peak_count", int(rec.lines.freq_hz.size))
+    found = rec.comb.found
+    out.put("peak_spacing", rec.comb.spacing_hz if found else None,
+            unc.stderr(rec.comb.spacing_stderr_hz) if found else None)
     out.peaks_hz = [float(f) for f in np.sort(rec.lines.freq_hz)]
     out.psd_freq_hz = rec.psd.freq_hz
     out.asd_ug_rthz = rec.psd.asd_ug_rthz()
@@ -98,86 +147,102 @@ def _recording(rec: RecordingAnalysis, out: Outcome) -> None:
     out.adev_lo_ug = av.ci_low_g * UG
     out.adev_hi_ug = av.ci_high_g * UG
     if rec.fit is not None:
-        for name, term in rec.fit.terms.items():
-            unit = IEEE_TERMS[name][1]
-            if term.supported and term.value is not None:
-                out.fit_terms.append((name, term.value * UG, unit))
-            elif term.upper_bound is not None:
-                out.fit_terms.append((f"{name} ≤", term.upper_bound * UG, unit))
+        out.fit_terms = [unc.fit_term(name, t, IEEE_TERMS[name][1])
+                         for name, t in rec.fit.terms.items()]
         model = rec.fit.model_avar_g2(av.tau_s)
         out.adev_fits_ug["IEEE 952 fit"] = np.sqrt(model) * UG
     if rec.bench_fit is not None:
         out.adev_fits_ug["bench model a1..a5"] = rec.bench_fit.model_adev_g(av.tau_s) * UG
     if rec.fit_error:
-        out.notes.append(f"noise fit: {rec.fit_error}")
+        out.note(f"noise fit: {rec.fit_error}")
+
+
+def _mean_rate_se(ra: RunAnalysis) -> float | None:
+    """Standard error (Hz) of ``update_rate_mean_repeats`` from the mean repeats'."""
+    mean_hz, se_rep, rep = ra.effective_update_hz_mean, ra.repeats.mean_repeats_stderr, \
+        ra.repeats.mean_repeats
+    if mean_hz is None or se_rep is None or not rep:
+        return None
+    return mean_hz * se_rep / rep
 
 
 def _mean_rate_note(ra: RunAnalysis) -> str | None:
-    """A note when ``update_rate`` (payload ÷ 24·mean repeats, the bench's formula) and the
-    phase-connected fit disagree by more than :data:`MEAN_RATE_SIGMAS` combined standard
-    errors. The cluster mean is unbiased only when merges of equal consecutive updates do not
-    depend on the run length; a disturbance locked to the read phase (interference) or a
-    signal makes them depend on it."""
+    """A note when ``update_rate_mean_repeats`` (payload ÷ 24·mean repeats) and the
+    phase-connected ``update_rate`` disagree by more than :data:`MEAN_RATE_SIGMAS` combined
+    standard errors. The cluster mean is unbiased only when merges of equal consecutive
+    updates do not depend on the run length; a disturbance locked to the read phase
+    (interference) or a signal makes them depend on it."""
     mean_hz, fit = ra.effective_update_hz_mean, ra.update_rate
-    se_rep = ra.repeats.mean_repeats_stderr
-    if mean_hz is None or fit.update_rate_hz is None or not se_rep or not ra.repeats.mean_repeats:
+    se_mean = _mean_rate_se(ra)
+    if mean_hz is None or fit.update_rate_hz is None or not se_mean:
         return None
-    se = math.hypot(mean_hz * se_rep / ra.repeats.mean_repeats, fit.update_rate_stderr_hz or 0.0)
+    se = math.hypot(se_mean, fit.update_rate_stderr_hz or 0.0)
     diff = mean_hz - fit.update_rate_hz
     if abs(diff) <= MEAN_RATE_SIGMAS * se:
         return None
-    return (f"update_rate from the mean repeats ({mean_hz:.6g} Hz, the bench's formula) differs "
-            f"from the phase-connected fit update_rate_fit ({fit.update_rate_hz:.7g} Hz) by "
+    return (f"update_rate_mean_repeats ({mean_hz:.6g} Hz, payload ÷ 24·mean repeats) differs "
+            f"from the phase-connected update_rate ({fit.update_rate_hz:.7g} Hz) by "
             f"{100 * diff / fit.update_rate_hz:+.2f} % ({abs(diff) / se:.1f} standard errors): "
             "merges of equal consecutive updates depend on the run length here (e.g. "
-            "read-synchronous interference); use update_rate_fit")
+            "read-synchronous interference); update_rate is not affected")
 
 
 def from_run_analysis(ra: RunAnalysis) -> Outcome:
     """Metrics of a bench run (see docs/report.md for the names)."""
     out = Outcome()
-    m = out.metrics
-    m["frame_rate"] = ra.frame_rate_hz
-    m["payload_rate"] = ra.payload_bits_per_s
+    out.put("frame_rate", ra.frame_rate_hz)
+    out.put("payload_rate", ra.payload_bits_per_s)
     host = ra.payload_bits_per_s_host
     mcu = ra.payload_bits_per_s
     if host and mcu and abs(host / mcu - 1) > HOST_RATE_TOLERANCE:
-        out.notes.append(
+        out.note(
             f"host-clock payload rate {host:.4g} bit/s disagrees with the MCU counters "
             f"({ra.payload_bits_per_s:.4g} bit/s) by more than {HOST_RATE_TOLERANCE:.0%}: the "
             "host clock did not follow the stream (e.g. a virtual-time bench); not reported")
         host = None
-    m["payload_rate_host"] = host
-    m["repeats"] = ra.repeats.repeat_count
-    m["mean_repeats"] = ra.repeats.mean_repeats
-    m["update_rate"] = ra.effective_update_hz_mean
-    m["update_rate_mode"] = ra.effective_update_hz_mode
+    out.put("payload_rate_host", host)
+    reps = ra.repeats
+    out.put("repeats", reps.repeat_count)
+    out.put("mean_repeats", reps.mean_repeats, unc.stderr(reps.mean_repeats_stderr))
     est = ra.update_rate
-    m["update_rate_fit"] = est.update_rate_hz if est.observable else None
-    m["update_rate_fit_stderr"] = est.update_rate_stderr_hz if est.observable else None
-    m["update_rate_beat"] = ra.update_rate_beat_hz
+    ok = est.observable and est.update_rate_hz is not None
+    out.put("update_rate", est.update_rate_hz if ok else None,
+            unc.stderr(est.update_rate_stderr_hz) if ok else None)
+    out.put("actual_update_rate", ra.effective_update_hz_mode,
+            unc.repeats_bound(mcu, reps.repeat_count)
+            if ra.effective_update_hz_mode is not None else None)
+    out.put("update_rate_mean_repeats", ra.effective_update_hz_mean,
+            unc.stderr(_mean_rate_se(ra)))
+    out.put("update_rate_beat", ra.update_rate_beat_hz,
+            unc.stderr(ra.update_rate_beat_stderr_hz) if ra.update_rate_beat_hz else None)
     if not est.observable:
-        out.notes.append(f"update-rate estimator: {est.reason}")
+        out.note(f"update-rate estimator: {est.reason}")
     else:
         note = _mean_rate_note(ra)
         if note:
-            out.notes.append(note)
-    m["torn_reads"] = ra.torn.count
-    m["beat"] = ra.beat_hz
-    m["beat_stderr"] = ra.beat_stderr_hz
-    m["beat_alias_order"] = ra.beat_alias_order
-    m["predicted_beat"] = ra.beat_predicted_hz
-    m["predicted_beat_alias_order"] = ra.beat_predicted_alias_order
-    m["beat_mismatch"] = None if ra.beat_agrees is None else int(not ra.beat_agrees)
-    m["predicted_update_rate"] = ra.update_rate_predicted_hz
-    m["expected_peak_spacing"] = ra.comb_expected_hz
-    m["peak_spacing_read_sync"] = (None if ra.comb_read_synchronous is None
-                                   else int(ra.comb_read_synchronous))
-    out.notes.extend(f"beat: {t}" for t in ra.notes)
+            out.note(note, ("update_rate_mean_repeats", "mean_repeats"))
+    out.put("torn_reads", ra.torn.count)
+    out.put("beat", ra.beat_hz,
+            unc.stderr(ra.beat_stderr_hz) if ra.beat_hz is not None else None)
+    out.put("beat_alias_order", ra.beat_alias_order)
+    out.put("predicted_beat", ra.beat_predicted_hz)
+    out.put("predicted_beat_alias_order", ra.beat_predicted_alias_order)
+    out.put("beat_mismatch", None if ra.beat_agrees is None else int(not ra.beat_agrees))
+    out.put("predicted_update_rate", ra.update_rate_predicted_hz)
+    out.put("expected_peak_spacing", ra.comb_expected_hz)
+    out.put("peak_spacing_read_sync", (None if ra.comb_read_synchronous is None
+                                       else int(ra.comb_read_synchronous)))
+    for t in ra.notes:
+        out.note(f"beat: {t}")
     _recording(ra.recording, out)
     raw = ra.recording_raw
     if raw is not None:
-        m.update(_noise_metrics(raw, "_raw"))
+        if raw is ra.recording:  # the same record: the same numbers under both names
+            for name in RAW_OF:
+                if name in out.metrics:
+                    out.put(f"{name}_raw", out.metrics[name], out.uncertainty.get(name))
+        else:
+            _noise(raw, out, "_raw")
         if raw is not ra.recording and raw.allan.tau_s.size == ra.recording.allan.tau_s.size:
             out.adev_fits_ug["ADEV raw (torn spikes kept)"] = raw.allan.adev_g * UG
     return out

@@ -13,10 +13,13 @@ import numpy as np
 
 from benchctl.report.files import atomic_write_text
 from benchctl.report.metrics import METRICS
-from benchctl.report.model import CampaignReport, ExpectationResult, RunReport
+from benchctl.report.model import CampaignReport, ExpectationResult, RunReport, Uncertainty
 from benchctl.report.tables import summary_table
 
-REPORT_JSON_SCHEMA = 1
+#: 2: metrics carry their uncertainty (stderr / low, high, confidence / upper_bound,
+#: supported) and caveats; fit_terms plain names with supported/low/high/upper_bound;
+#: campaign-level notes; metric renames (docs/report.md, *report.json schema*)
+REPORT_JSON_SCHEMA = 2
 
 
 def json_clean(value: Any) -> Any:
@@ -45,6 +48,29 @@ def _adev_table(run: RunReport) -> dict[str, Any] | None:
             **{k: c.columns[k] for k in cols if k in c.columns}}
 
 
+def uncertainty_json(u: Uncertainty) -> dict[str, Any]:
+    """The fields of one uncertainty a report.json metric carries (None fields left out):
+    ``uncertainty`` (its kind), ``stderr`` or ``low``/``high`` (+ ``confidence``, ``dof``) or
+    ``upper_bound``, and ``supported`` for fit terms."""
+    out: dict[str, Any] = {"uncertainty": u.kind}
+    for key in ("stderr", "low", "high", "confidence", "dof", "upper_bound", "supported"):
+        v = getattr(u, key)
+        if v is not None:
+            out[key] = v
+    return out
+
+
+def metric_json(run: RunReport, name: str) -> dict[str, Any]:
+    """``{value, unit}`` plus the metric's uncertainty and ``caveats`` (notes qualifying it)."""
+    entry: dict[str, Any] = {"value": run.metrics.get(name), "unit": METRICS[name].unit}
+    u = run.uncertainty.get(name)
+    if u is not None:
+        entry.update(uncertainty_json(u))
+    if run.caveats.get(name):
+        entry["caveats"] = list(run.caveats[name])
+    return entry
+
+
 def run_to_json(run: RunReport) -> dict[str, Any]:
     """One run as report.json holds it: identity, settings, every metric with its unit."""
     return json_clean({
@@ -56,14 +82,13 @@ def run_to_json(run: RunReport) -> dict[str, Any]:
         "settings": run.settings,
         "raw_check": run.raw_check,
         "raw_matches_stored": run.raw_matches,
-        "metrics": {
-            name: {"value": run.metrics[name], "unit": METRICS[name].unit}
-            for name in METRICS
-            if name in run.metrics
-        },
+        "metrics": {name: metric_json(run, name) for name in METRICS
+                    if name in run.metrics or name in run.uncertainty},
         "peaks_hz": list(run.peaks_hz),
         "notes": list(run.notes),
-        "fit_terms": [{"name": t.name, "value": t.value, "unit": t.unit} for t in run.fit_terms],
+        "fit_terms": [{"name": t.name, "value": t.value, "unit": t.unit,
+                       "supported": t.supported, "low": t.low, "high": t.high,
+                       "upper_bound": t.upper_bound} for t in run.fit_terms],
         "filters": run.filters,
         "adev": _adev_table(run),
         "analysis_settings": run.analysis_settings,
@@ -71,9 +96,13 @@ def run_to_json(run: RunReport) -> dict[str, Any]:
 
 
 def expectation_json(res: ExpectationResult) -> dict[str, Any]:
-    """One report.json ``expectations`` entry."""
+    """One report.json ``expectations`` entry (``measured_uncertainty``: the run's
+    uncertainty of the metric as in its metrics entry, None without one)."""
+    u = res.measured_uncertainty
     return {"index": res.index, "run_id": res.run_id, "metric": res.metric, "unit": res.unit,
-            "expected": res.expected, "measured": res.measured, "difference": res.difference,
+            "expected": res.expected, "measured": res.measured,
+            "measured_uncertainty": None if u is None else uncertainty_json(u),
+            "difference": res.difference,
             "difference_pct": res.difference_pct, "tolerance": res.tolerance,
             "tolerance_pct": res.tolerance_pct, "ok": res.ok, "expect_index": res.position}
 
@@ -90,6 +119,7 @@ def report_to_json(report: CampaignReport) -> dict[str, Any]:
         "analysis_settings": report.analysis_settings,
         "selection": report.selection,  # --only/-k and how many runs it kept; null: all runs
         "metric_units": {m.name: m.unit for m in METRICS.values()},
+        "notes": list(report.notes),  # about the campaign: provenance, notes of every run
         "runs": [run_to_json(r) for r in report.runs],
         "expectations": [expectation_json(e) for e in report.expectations],
         "filters_campaign": report.filters_campaign,
@@ -107,8 +137,10 @@ def write_json(report: CampaignReport, path: Path) -> Path:
 
 
 def summary_csv_text(report: CampaignReport) -> str:
-    """summary.csv: one row per run, units in the column names, full float precision."""
-    table = summary_table(report)
+    """summary.csv: one row per run, units in the column names, full float precision; each
+    metric's uncertainty in its own columns (``<metric>_stderr``, ``_low``, ``_high``,
+    ``_upper_bound``)."""
+    table = summary_table(report, split=True)
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow([c.title for c in table.columns])

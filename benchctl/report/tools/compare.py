@@ -1,29 +1,52 @@
 """``benchctl compare A B``: the metrics of two sets of runs side by side (pure table logic).
 
 Runs are paired by run id, then (for the runs left over) by equal settings, in run order. For
-every metric both runs of a pair have a number for: value A, value B, difference B − A (the
-metric's unit) and % difference 100 · (B − A) / |A| (None when A is 0). A tolerance
-``METRIC=PCT`` is breached by a pair whose |% difference| exceeds PCT (or, A being 0, whose
-values differ).
+every metric both runs of a pair have a number for: value A and B, each with its 1σ-equivalent
+standard error where the report has one (:meth:`benchctl.report.model.Uncertainty.sigma`),
+difference B − A (the metric's unit), % difference 100 · (B − A) / |A| (None when A is 0) and
+the difference in standard errors |B − A| / √(σ_A² + σ_B²) (runs independent).
+
+A tolerance (``--tolerance METRIC=PCT`` or ``METRIC=Kσ`` / ``METRIC=Ksigma``, both kinds may be
+given for one metric) allows |% difference| ≤ PCT (A being 0: equal values) and/or |B − A| ≤
+K · √(σ_A² + σ_B²); with both the larger allowance applies (as in ``expect:``). A σ tolerance
+that has no standard error for both runs, and no % tolerance to fall back on, cannot judge the
+pair: ``UNJUDGED``, which fails like a breach.
 """
 
 from __future__ import annotations
 
 import html as html_mod
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 from benchctl.errors import ConfigError
-from benchctl.report.metrics import METRICS
+from benchctl.report.metrics import METRICS, renamed_hint
 from benchctl.report.model import RunReport
-from benchctl.report.tables import fmt
+from benchctl.report.tables import fmt, plus_minus
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """Allowed difference of one metric: ``pct`` % of |A| and/or ``sigmas`` combined 1σ."""
+
+    pct: float | None = None
+    sigmas: float | None = None
+
+    def text(self) -> str:
+        """``5 %``, ``2σ``, ``5 % or 2σ``."""
+        bits = ([] if self.pct is None else [f"{self.pct:g} %"]) + (
+            [] if self.sigmas is None else [f"{self.sigmas:g}σ"])
+        return " or ".join(bits)
 
 
 @dataclass
 class MetricDiff:
-    """One metric of one pair (units: the metric's; ``pct`` in %)."""
+    """One metric of one pair (units: the metric's; ``pct`` in %; ``a_sigma``/``b_sigma``
+    1σ-equivalent standard errors, None: none; ``z`` = |diff| / √(σ_A² + σ_B²));
+    ``verdict`` ``ok``, ``BREACH``, ``UNJUDGED`` or None (no tolerance)."""
 
     metric: str
     unit: str
@@ -31,8 +54,17 @@ class MetricDiff:
     b: float
     diff: float
     pct: float | None
+    a_sigma: float | None = None
+    b_sigma: float | None = None
+    z: float | None = None
     tolerance_pct: float | None = None
-    breached: bool = False
+    tolerance_sigma: float | None = None
+    verdict: str | None = None
+
+    @property
+    def breached(self) -> bool:
+        """True when the tolerance is exceeded or cannot judge the pair (``UNJUDGED``)."""
+        return self.verdict in ("BREACH", "UNJUDGED")
 
 
 @dataclass
@@ -58,23 +90,32 @@ class Comparison:
         return [(p, r) for p in self.pairs for r in p.rows if r.breached]
 
 
-def parse_tolerances(items: Sequence[str]) -> dict[str, float]:
-    """``["noise_density=5", …]`` -> {metric: pct}; ConfigError (exit 2) naming what is wrong."""
-    out: dict[str, float] = {}
+_SIGMA = re.compile(r"^([0-9.eE+-]+)\s*(σ|sigma)$")
+
+
+def parse_tolerances(items: Sequence[str]) -> dict[str, Tolerance]:
+    """``["noise_density=5", "noise_density=2sigma", …]`` -> {metric: Tolerance}; ConfigError
+    (exit 2) naming what is wrong."""
+    out: dict[str, Tolerance] = {}
     for item in items:
         name, sep, raw = item.partition("=")
         name = name.strip()
         if not sep or name not in METRICS:
-            raise ConfigError(f"--tolerance {item}: unknown metric {name!r} (allowed: METRIC=PCT "
-                              f"with METRIC one of {', '.join(METRICS)})")
+            raise ConfigError(f"--tolerance {item}: unknown metric {name!r}{renamed_hint(name)} "
+                              f"(allowed: METRIC=PCT or METRIC=Kσ with METRIC one of "
+                              f"{', '.join(METRICS)})")
+        text = raw.strip()
+        m = _SIGMA.match(text)
         try:
-            pct = float(raw.strip().rstrip("%"))
+            number = float(m.group(1) if m else text.rstrip("%").strip())
         except ValueError:
-            pct = float("nan")
-        if not (math.isfinite(pct) and pct >= 0):
+            number = float("nan")
+        if not (math.isfinite(number) and number >= 0):
             raise ConfigError(f"--tolerance {item}: {raw!r} is not allowed (allowed: a "
-                              "percentage ≥ 0)")
-        out[name] = pct
+                              "percentage ≥ 0, e.g. 5 or 5%, or a number of standard errors "
+                              "≥ 0, e.g. 2sigma or 2σ)")
+        old = out.get(name, Tolerance())
+        out[name] = replace(old, sigmas=number) if m else replace(old, pct=number)
     return out
 
 
@@ -113,7 +154,27 @@ def _number(v: Any) -> float | None:
     return float(v) if math.isfinite(v) else None
 
 
-def metric_rows(a: RunReport, b: RunReport, tolerances: dict[str, float]) -> list[MetricDiff]:
+def _sigma(run: RunReport, name: str) -> float | None:
+    u = run.uncertainty.get(name)
+    return None if u is None else u.sigma()
+
+
+def _verdict(r: MetricDiff, tol: Tolerance) -> str:
+    """ok / BREACH / UNJUDGED of one row under ``tol`` (the larger allowance applies)."""
+    within: list[bool] = []
+    if tol.pct is not None:
+        within.append(abs(r.pct) <= tol.pct if r.pct is not None else r.diff == 0)
+    if tol.sigmas is not None and r.z is not None:
+        within.append(r.z <= tol.sigmas)
+    elif tol.sigmas is not None and r.diff == 0:
+        within.append(True)
+    if not within:
+        return "UNJUDGED"
+    return "ok" if any(within) else "BREACH"
+
+
+def metric_rows(a: RunReport, b: RunReport,
+                tolerances: dict[str, Tolerance]) -> list[MetricDiff]:
     """The metric rows of one pair, in registry order."""
     rows = []
     for name, m in METRICS.items():
@@ -122,14 +183,20 @@ def metric_rows(a: RunReport, b: RunReport, tolerances: dict[str, float]) -> lis
             continue
         diff = vb - va
         pct = None if va == 0 else 100.0 * diff / abs(va)
+        sa, sb = _sigma(a, name), _sigma(b, name)
+        se = math.hypot(sa, sb) if sa is not None and sb is not None else None
+        z = abs(diff) / se if se else None
+        r = MetricDiff(name, m.unit, va, vb, diff, pct, sa, sb, z)
         tol = tolerances.get(name)
-        breached = tol is not None and (abs(pct) > tol if pct is not None else diff != 0)
-        rows.append(MetricDiff(name, m.unit, va, vb, diff, pct, tol, breached))
+        if tol is not None:
+            r.tolerance_pct, r.tolerance_sigma = tol.pct, tol.sigmas
+            r.verdict = _verdict(r, tol)
+        rows.append(r)
     return rows
 
 
 def compare_runs(a: Sequence[RunReport], b: Sequence[RunReport],
-                 tolerances: dict[str, float] | None = None) -> Comparison:
+                 tolerances: dict[str, Tolerance] | None = None) -> Comparison:
     """Pair the runs and compute every pair's metric rows."""
     tol = tolerances or {}
     pairs, only_a, only_b = pair_runs(a, b)
@@ -137,7 +204,7 @@ def compare_runs(a: Sequence[RunReport], b: Sequence[RunReport],
     return Comparison(out, only_a, only_b)
 
 
-def missing_tolerance_metrics(cmp: Comparison, tolerances: dict[str, float]) -> list[str]:
+def missing_tolerance_metrics(cmp: Comparison, tolerances: dict[str, Tolerance]) -> list[str]:
     """Tolerance metrics no pair has a value for in both runs (they judge nothing)."""
     have = {r.metric for p in cmp.pairs for r in p.rows}
     return [m for m in tolerances if m not in have]
@@ -147,8 +214,25 @@ def _pct(p: float | None) -> str:
     return "n/a" if p is None else f"{p:+.3g} %"
 
 
+def _value(v: float, sigma: float | None) -> str:
+    return fmt(v) if sigma is None else plus_minus(v, sigma)
+
+
+def _z(z: float | None) -> str:
+    return "" if z is None else f"  ({z:.2g}σ)"
+
+
+def _verdict_text(r: MetricDiff) -> str:
+    if r.verdict is None:
+        return ""
+    tol = Tolerance(r.tolerance_pct, r.tolerance_sigma).text()
+    why = ": no standard error for both runs" if r.verdict == "UNJUDGED" else ""
+    return f"  {r.verdict} (tolerance {tol}{why})"
+
+
 def text_lines(cmp: Comparison) -> list[str]:
-    """The table as text: a heading per pair, one row per metric."""
+    """The table as text: a heading per pair, one row per metric (values ± 1σ where known,
+    the difference in standard errors)."""
     lines: list[str] = []
     for p in cmp.pairs:
         lines.append(f"pair A #{p.a.index} {p.a.run_id} | B #{p.b.index} {p.b.run_id} "
@@ -156,11 +240,9 @@ def text_lines(cmp: Comparison) -> list[str]:
         w = max((len(r.metric) for r in p.rows), default=6)
         for r in p.rows:
             unit = f" {r.unit}" if r.unit else ""
-            verdict = (f"  BREACH (tolerance {r.tolerance_pct:g} %)" if r.breached
-                       else f"  ok (tolerance {r.tolerance_pct:g} %)"
-                       if r.tolerance_pct is not None else "")
-            lines.append(f"  {r.metric:<{w}}  A {fmt(r.a)}  B {fmt(r.b)}  diff "
-                         f"{fmt(r.diff)}{unit}  {_pct(r.pct)}{verdict}")
+            lines.append(f"  {r.metric:<{w}}  A {_value(r.a, r.a_sigma)}  B "
+                         f"{_value(r.b, r.b_sigma)}  diff {fmt(r.diff)}{unit}  {_pct(r.pct)}"
+                         f"{_z(r.z)}{_verdict_text(r)}")
         if not p.rows:
             lines.append("  no metric computed in both runs")
     for side, runs in (("A", cmp.only_a), ("B", cmp.only_b)):
@@ -177,7 +259,8 @@ def comparison_json(cmp: Comparison) -> dict[str, Any]:
 
     return {
         "pairs": [{"a": ident(p.a), "b": ident(p.b), "matched_by": p.matched_by,
-                   "metrics": [vars(r) for r in p.rows]} for p in cmp.pairs],
+                   "metrics": [{**vars(r), "breached": r.breached} for r in p.rows]}
+                  for p in cmp.pairs],
         "only_a": [ident(r) for r in cmp.only_a],
         "only_b": [ident(r) for r in cmp.only_b],
         "breaches": len(cmp.breaches),
@@ -206,12 +289,14 @@ def render_html(cmp: Comparison, label_a: str, label_b: str) -> str:
                      f"(matched by {e(p.matched_by)})</h2>")
         rows = "".join(
             f"<tr{BAD if r.breached else ''}><td>{e(r.metric)}</td>"
-            f"<td>{e(r.unit)}</td><td>{e(fmt(r.a))}</td><td>{e(fmt(r.b))}</td>"
-            f"<td>{e(fmt(r.diff))}</td><td>{e(_pct(r.pct))}</td>"
-            f"<td>{'' if r.tolerance_pct is None else f'{r.tolerance_pct:g} %'}</td></tr>"
+            f"<td>{e(r.unit)}</td><td>{e(_value(r.a, r.a_sigma))}</td>"
+            f"<td>{e(_value(r.b, r.b_sigma))}</td><td>{e(fmt(r.diff))}</td>"
+            f"<td>{e(_pct(r.pct))}</td><td>{'' if r.z is None else f'{r.z:.2g}'}</td>"
+            f"<td>{e(_verdict_text(r).strip())}</td></tr>"
             for r in p.rows)
-        parts.append("<table><tr><th>metric</th><th>unit</th><th>A</th><th>B</th>"
-                     f"<th>B − A</th><th>%</th><th>tolerance</th></tr>{rows}</table>")
+        parts.append("<table><tr><th>metric</th><th>unit</th><th>A (± 1σ)</th><th>B (± 1σ)</th>"
+                     "<th>B − A</th><th>%</th><th>|B − A| / σ</th><th>tolerance</th></tr>"
+                     f"{rows}</table>")
         two = [replace(p.a, run_id=f"A {p.a.run_id}"), replace(p.b, run_id=f"B {p.b.run_id}")]
         for svg in (overlay_adev_svg(two, ()), overlay_asd_svg(two, ())):
             if svg:

@@ -84,17 +84,29 @@ def samples_curve(run: RunReport) -> Curve:
                  attrs={"frame_rate_hz": float(rate), "lsb_per_g": lsb_per_g})
 
 
+#: the uncertainty columns of metrics.csv (empty where the metric has none of that kind)
+UNCERTAINTY_COLUMNS = ("uncertainty", "stderr", "low", "high", "confidence", "upper_bound")
+
+
 def metrics_csv_text(runs: Sequence[RunReport]) -> str:
-    """Every metric of every run: ``index,run_id,metric,value,unit`` (full precision)."""
+    """Every metric of every run: ``index,run_id,metric,value,unit`` and its uncertainty
+    (``uncertainty`` = its kind, ``stderr``, ``low``, ``high``, ``confidence``,
+    ``upper_bound``: :class:`benchctl.report.model.Uncertainty`), full precision; a fit term
+    the data do not support has an empty value and its ``upper_bound``."""
+    def cell(v: object) -> object:
+        return "" if v is None else repr(v) if isinstance(v, float) else v
+
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["index", "run_id", "metric", "value", "unit"])
+    w.writerow(["index", "run_id", "metric", "value", "unit", *UNCERTAINTY_COLUMNS])
     for r in runs:
         for name, m in METRICS.items():
-            v = r.metrics.get(name)
-            if v is not None:
-                w.writerow([r.index, r.run_id, name, repr(v) if isinstance(v, float) else v,
-                            m.unit])
+            v, u = r.metrics.get(name), r.uncertainty.get(name)
+            if v is None and u is None:
+                continue
+            extra = [""] * len(UNCERTAINTY_COLUMNS) if u is None else [
+                u.kind, *(cell(getattr(u, k)) for k in UNCERTAINTY_COLUMNS[1:])]
+            w.writerow([r.index, r.run_id, name, cell(v), m.unit, *extra])
     return buf.getvalue()
 
 
