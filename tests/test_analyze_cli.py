@@ -30,8 +30,9 @@ def test_analyze_run_file(tmp_path: Path, monkeypatch, capsys) -> None:
     assert float(got["update_rate"].split()[0]) == pytest.approx(97.2, rel=0.01)
     code, out, _ = run_cli(["analyze", str(p), "--json"], monkeypatch, capsys)
     doc = json.loads(out)
-    assert doc["metrics"]["update_rate_fit"]["value"] == pytest.approx(97.2, rel=1e-3)
-    assert doc["metrics"]["update_rate_fit"]["unit"] == "Hz"
+    rate = doc["metrics"]["update_rate"]  # the phase-connected fit, with its standard error
+    assert rate["value"] == pytest.approx(97.2, rel=1e-3) and rate["unit"] == "Hz"
+    assert rate["uncertainty"] == "stderr" and 0 < rate["stderr"] < 1e-3
 
 
 def _csv(path: Path, header: str, rows: list[str]) -> Path:

@@ -19,6 +19,7 @@ from benchctl.report.reduce import reduce_mean_power
 from benchctl.report.render import terminal, writers
 from benchctl.report.render.html import page as html
 from benchctl.report.render.plots import run as plots
+from benchctl.report.render.plots import sweep
 from benchctl.report.tables import fmt, summary_table
 
 
@@ -162,7 +163,7 @@ def test_reduce_for_plot_preserves_level_of_a_flat_spectrum() -> None:
 
 def test_beat_curve_follows_timing_predict() -> None:
     prof = Profile()
-    cx, cy, cz = plots._beat_curve(prof, 3200.0, 2.25e6, "pair", "tc", "paper", 100000, 108000)
+    cx, cy, cz = sweep._beat_curve(prof, 3200.0, 2.25e6, "pair", "tc", "paper", 100000, 108000)
     assert np.all(np.diff(cx) >= 0)
     i = len(cx) // 2
     brr = round(72e6 / cx[i])
@@ -170,12 +171,12 @@ def test_beat_curve_follows_timing_predict() -> None:
     assert cy[i] == pytest.approx(p.beat_hz, rel=1e-9)
     assert cz[i] == pytest.approx(p.beat_hz, rel=1e-9)  # skip regime: comb spacing = beat
     # checked frames (5 bytes): the curve follows the format's own frame rate
-    _, cyc, _ = plots._beat_curve(prof, 3200.0, 2.25e6, "pair", "tc", "checked", 100000, 108000)
+    _, cyc, _ = sweep._beat_curve(prof, 3200.0, 2.25e6, "pair", "tc", "checked", 100000, 108000)
     pc = timing.predict(prof, 3200.0, 72e6 / brr, 2.25e6, "pair", "tc", "checked")
     assert cyc[i] == pytest.approx(pc.beat_hz, rel=1e-9) and cyc[i] != pytest.approx(cy[i])
     # oversampled (ODR 400 @ 115200; this profile's clock is nominal): beat = f_u = 400 Hz,
     # the read-synchronous comb spacing |f_r - n f_u| = |3459.46 - 9 x 400| = 140.5 Hz
-    ox, ob, oz = plots._beat_curve(prof, 400.0, 2.25e6, "burst", "tc", "paper", 115190, 115210)
+    ox, ob, oz = sweep._beat_curve(prof, 400.0, 2.25e6, "burst", "tc", "paper", 115190, 115210)
     po = timing.predict(prof, 400.0, 115200, 2.25e6, "burst")
     j = int(np.argmin(np.abs(ox - po.achieved_baud)))
     assert ob[j] == pytest.approx(400.0, rel=1e-9)

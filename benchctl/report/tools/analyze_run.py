@@ -10,9 +10,9 @@ from benchctl.acquire.runfile import read_run
 from benchctl.report.compute import batch
 from benchctl.report.compute.campaign_info import campaign_copy_for, load_campaign_info
 from benchctl.report.compute.options import apply_overrides
-from benchctl.report.metrics import METRICS
+from benchctl.report.metrics import METRICS, stated_uncertainty
 from benchctl.report.model import RunReport
-from benchctl.report.tables import fmt
+from benchctl.report.tables import fmt, plus_minus, uncertainty_text
 
 
 def analyse_run_file(path: Path, sets: dict[str, Any] | None = None,
@@ -26,27 +26,71 @@ def analyse_run_file(path: Path, sets: dict[str, Any] | None = None,
     return batch.analyse_file(str(path), settings.model_dump(mode="json"))
 
 
+def metric_line(run: RunReport, name: str) -> str | None:
+    """``name = value unit`` with the metric's uncertainty in words (``97.2157 ± 0.0003 Hz
+    (1σ)``, ``… (68.3 % interval a…b)``, ``… (bound a…b)``, ``name ≤ b unit (upper bound: …)``,
+    ``(no uncertainty computed)`` for an estimate without one) and ``[notes k, …]`` for the
+    run's notes that qualify it; None without a value or bound."""
+    m = METRICS[name]
+    v, u = run.metrics.get(name), run.uncertainty.get(name)
+    unit = f" {m.unit}" if m.unit else ""
+    if v is None and (u is None or u.upper_bound is None):
+        return None
+    if v is None:
+        assert u is not None and u.upper_bound is not None
+        text = f"{name} ≤ {fmt(u.upper_bound)}{unit} (upper bound: the data do not support it)"
+    elif u is None:
+        stated = stated_uncertainty(name)
+        none = " (no uncertainty computed)" if stated == "none computed" else ""
+        text = f"{name} = {fmt(v, integer=m.integer)}{unit}{none}"
+    elif u.kind == "stderr" and u.stderr is not None:
+        text = f"{name} = {plus_minus(float(v), u.stderr)}{unit} (1σ)"
+    else:
+        text = f"{name} = {fmt(v, integer=m.integer)}{unit} ({uncertainty_text(u)})"
+    notes = [str(run.notes.index(t) + 1) for t in run.caveats.get(name, ()) if t in run.notes]
+    if not notes:
+        return text
+    return f"{text} [note{'s' if len(notes) > 1 else ''} {', '.join(notes)}]"
+
+
+def fit_line(run: RunReport) -> str | None:
+    """``fit IEEE 952: χ²/dof = … on N τ points (a…b s): …`` — whether the power-law model
+    describes the data (None without a fit)."""
+    chi = run.metrics.get("fit_chi2_per_dof")
+    if chi is None:
+        return None
+    c = run.curves.get("fit_ieee952")
+    attrs = c.attrs if c is not None else {}
+    span = ""
+    if "tau_min_s" in attrs:
+        pts = f"{attrs['n_points']} τ points, " if "n_points" in attrs else ""
+        span = f" ({pts}τ {fmt(float(attrs['tau_min_s']))}…{fmt(float(attrs['tau_max_s']))} s)"
+    verdict = ("the power-law model describes the data" if run.metrics.get("fit_model_adequate")
+               else "the power-law model does NOT describe the data (see the notes)")
+    return f"fit IEEE 952: χ²/dof = {float(chi):.3g}{span}: {verdict}"
+
+
 def print_run(run: RunReport, stream: TextIO) -> None:
-    """Metric lines of one run: ``name = value unit``, then peaks and fit terms."""
+    """Metric lines of one run (each with its uncertainty), the fit's adequacy, peaks,
+    filters and the run's notes (``note k: …``, the caveats of its numbers included)."""
     print(f"run {run.run_id} (index {run.index}) status={run.status}", file=stream)
     if run.error:
         print(f"error: {run.error}", file=stream)
     if run.raw_check:
         print(run.raw_check, file=stream)
-    for name, m in METRICS.items():
-        v = run.metrics.get(name)
-        if v is not None:
-            unit = f" {m.unit}" if m.unit else ""
-            print(f"{name} = {fmt(v, integer=m.integer)}{unit}", file=stream)
+    for name in METRICS:
+        line = metric_line(run, name)
+        if line is not None:
+            print(line, file=stream)
+    line = fit_line(run)
+    if line is not None:
+        print(line, file=stream)
     if run.peaks_hz:
         print("peaks [Hz]: " + ", ".join(f"{p:.5g}" for p in run.peaks_hz), file=stream)
-    for t in run.fit_terms:
-        if t.value is not None:
-            # an upper-bound term is named "X ≤": print "X ≤ v", not "X ≤ = v"
-            name, rel = (t.name[:-1].rstrip(), "≤") if t.name.endswith("≤") else (t.name, "=")
-            print(f"fit {name} {rel} {t.value:.4g} {t.unit}", file=stream)
     for line in filter_lines(run.filters):
         print(line, file=stream)
+    for k, note in enumerate(run.notes, 1):
+        print(f"note {k}: {note}", file=stream)
 
 
 def filter_lines(rows: list[dict[str, Any]]) -> list[str]:

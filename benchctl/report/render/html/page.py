@@ -18,8 +18,10 @@ from benchctl.report.render.html.filters import (
     filters_html,
 )
 from benchctl.report.render.plots import campaign as plots_campaign
-from benchctl.report.render.plots import run as plots
+from benchctl.report.render.plots import sweep
 from benchctl.report.tables import (
+    LEGEND,
+    Measured,
     Table,
     cell_text,
     expectations_table,
@@ -41,6 +43,8 @@ th{background:#f0f0f0}td.t{text-align:left}
 .bad{color:#a00}.ok{color:#060}.err{white-space:pre-wrap;text-align:left}
 figure{margin:0.5em 0}figure svg{max-width:100%;height:auto}
 .meta{font-size:0.85em;color:#555}
+.warn{color:#a00;font-weight:bold}p.warn{border-left:4px solid #a00;padding-left:0.5em}
+tr.caveat td{background:#fff3f3}td.wrap{white-space:normal;min-width:16em}
 section.run{border-left:3px solid #ddd;padding-left:1em;margin:1em 0}
 """
 
@@ -58,11 +62,15 @@ def table_html(table: Table, css_class: str) -> str:
         for c in table.columns:
             v = row.get(c.key)
             text = cell_text(c, v)
-            cls = "t" if not isinstance(v, int | float) or isinstance(v, bool) else ""
+            numeric = isinstance(v, int | float | Measured) and not isinstance(v, bool)
+            cls = "" if numeric else "t"
             if c.key == "error":
                 cls = "err"
+            elif c.key in ("meaning", "uncertainty"):
+                cls = "t wrap"
             cells.append(f'<td class="{cls}">{_e(text)}</td>' if cls else f"<td>{_e(text)}</td>")
-        body.append("<tr>" + "".join(cells) + "</tr>")
+        tr = '<tr class="caveat">' if row.get("caveat") else "<tr>"
+        body.append(tr + "".join(cells) + "</tr>")
     return (f'<table class="{css_class}"><thead><tr>{head}</tr></thead>'
             f"<tbody>{''.join(body)}</tbody></table>")
 
@@ -82,9 +90,12 @@ def run_section(run: RunReport) -> str:
     parts = [f'<section class="run" id="run-{_e(run.run_id)}"><h3>{_e(title)}</h3>',
              f'<p class="meta">file: {_e(os.path.basename(run.path))} · status: {_e(run.status)}'
              f" · {_e(run.raw_check)}</p>"]
+    parts += adequacy_html(run)
     parts.append(table_html(run_metrics_table(run), "metrics"))
-    for note in run.notes:
-        parts.append(f'<p class="meta">note: {_e(note)}</p>')
+    if run.notes:
+        items = "".join(f'<li id="{_e(run.run_id)}-note-{k}">{_e(n)}</li>'
+                        for k, n in enumerate(run.notes, 1))
+        parts.append(f'<ol class="notes meta">{items}</ol>')
     if run.peaks_hz:
         shown = ", ".join(f"{p:.4g}" for p in run.peaks_hz[:30])
         more = f" … ({len(run.peaks_hz)} total)" if len(run.peaks_hz) > 30 else ""
@@ -105,14 +116,36 @@ def run_section(run: RunReport) -> str:
     return "\n".join(parts)
 
 
+def adequacy_html(run: RunReport) -> list[str]:
+    """A warning line for each fit whose model does not describe the data (the record's and
+    the raw record's), above the numbers it qualifies."""
+    out = []
+    for suffix, what in (("", ""), ("_raw", " of the raw record (torn spikes kept)")):
+        if run.metrics.get(f"fit_model_adequate{suffix}") == 0:
+            chi = run.metrics.get(f"fit_chi2_per_dof{suffix}")
+            chi_text = "" if chi is None else f" (χ²/dof {float(chi):.3g})"
+            out.append(f'<p class="warn" data-adequate="no">IEEE 952 fit{_e(what)}: the model '
+                       f"does not describe the data{_e(chi_text)}: its terms are shown with "
+                       "the systematic error the fit had to add; see the notes</p>")
+    return out
+
+
+def notes_html(report: CampaignReport) -> str:
+    """The campaign's notes (provenance, notes every run had), "" when none."""
+    if not report.notes:
+        return ""
+    items = "".join(f"<li>{_e(n)}</li>" for n in report.notes)
+    return f'<h3>Campaign notes</h3>\n<ul class="campaign-notes">{items}</ul>\n'
+
+
 def campaign_section(report: CampaignReport) -> str:
     """Campaign-level plots: rate vs ODR, peak interval vs baud, noise vs swept parameters."""
     good = report.good_runs
     figs = [
-        _figure(plots.rate_vs_odr_svg(good), "effective update rate vs configured ODR", "rate"),
-        _figure(plots.peaks_vs_baud_svg(good), "peak interval vs achieved baud", "beat"),
+        _figure(sweep.rate_vs_odr_svg(good), "effective update rate vs configured ODR", "rate"),
+        _figure(sweep.peaks_vs_baud_svg(good), "peak interval vs achieved baud", "beat"),
     ]
-    params = plots.swept_parameters(good)
+    params = sweep.swept_parameters(good)
     figs.append(_figure(plots_campaign.overlay_adev_svg(good, params),
                         "Allan deviation of every run", "overlay-adev"))
     figs.append(_figure(plots_campaign.overlay_asd_svg(good, params),
@@ -126,7 +159,8 @@ def campaign_section(report: CampaignReport) -> str:
         f"{_e(verdict.verdict)}</b> — {_e('; '.join(verdict.reasons))}</p>")
     body = "\n".join(f for f in figs if f)
     filters = campaign_filters_html(report.filters_campaign)
-    return f"<h2>Campaign</h2>\n{line}\n{expectations_html(report)}{filters}{body}"
+    return (f"<h2>Campaign</h2>\n{notes_html(report)}{line}\n{expectations_html(report)}"
+            f"{filters}{body}")
 
 
 def expectations_html(report: CampaignReport) -> str:
@@ -167,6 +201,7 @@ def render(report: CampaignReport) -> str:
         f"<br>versions: {_e(versions)}<br>analysis settings: {_e(settings)}</p>",
         "<h2>Summary</h2>",
         table_html(key_summary_table(report), "summary"),
+        f'<p class="meta">uncertainties: {_e(LEGEND)}</p>',
         '<details class="full"><summary>all settings and metrics (full table)</summary>',
         table_html(summary_table(report), "summary-full"),
         "</details>",

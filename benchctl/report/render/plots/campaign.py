@@ -11,11 +11,12 @@ from collections import defaultdict
 from collections.abc import Callable, Sequence
 
 from benchctl.report.model import RunReport
-from benchctl.report.render.plots.run import _curve, _figure, reduce_for_plot, to_svg
+from benchctl.report.render.plots.run import _curve, _figure, error_of, reduce_for_plot, to_svg
 
 #: units of the sweep axes, for axis labels ("setting" for categorical ones)
 PARAM_UNITS = {"odr_hz": "Hz", "usart_baud": "bit/s", "spi_hz": "Hz", "range_g": "g"}
-NOISE_METRICS = ("noise_density", "velocity_random_walk", "bias_instability", "adev_min")
+NOISE_METRICS = ("noise_density", "velocity_random_walk", "bias_instability", "adev_min",
+                 "acceleration_random_walk")
 MAX_OVERLAY_RUNS = 40
 
 
@@ -70,8 +71,14 @@ def overlay_asd_svg(runs: Sequence[RunReport], params: Sequence[str]) -> str | N
 
 def noise_vs_param_svg(runs: Sequence[RunReport], param: str,
                        unit_of: Callable[[str], str]) -> str | None:
-    """Noise terms vs one swept setting; one panel per unit (µg/√Hz, µg)."""
-    present = [m for m in NOISE_METRICS if any(r.metrics.get(m) is not None for r in runs)]
+    """Noise terms vs one swept setting, each with its error bar (1σ or the metric's interval);
+    a fit term the data do not support as its upper bound (open ▽); one panel per unit
+    (µg/√Hz, µg, µg/√s)."""
+    def has(r: RunReport, m: str) -> bool:
+        u = r.uncertainty.get(m)
+        return r.metrics.get(m) is not None or (u is not None and u.upper_bound is not None)
+
+    present = [m for m in NOISE_METRICS if any(has(r, m) for r in runs)]
     if not present:
         return None
     by_unit: dict[str, list[str]] = defaultdict(list)
@@ -83,14 +90,25 @@ def noise_vs_param_svg(runs: Sequence[RunReport], param: str,
         axes = fig.subplots(1, len(by_unit), squeeze=False)[0]
         for ax, (unit, metrics) in zip(axes, sorted(by_unit.items()), strict=True):
             for i, m in enumerate(metrics):
-                xs, ys = [], []
+                xs, ys, es, bx, by = [], [], [], [], []
                 for r in runs:
-                    v = r.metrics.get(m)
-                    if v is not None and param in r.settings:
-                        xs.append(r.settings[param] if numeric
-                                  else values.index(r.settings[param]))
+                    if param not in r.settings:
+                        continue
+                    x = r.settings[param] if numeric else values.index(r.settings[param])
+                    v, u = r.metrics.get(m), r.uncertainty.get(m)
+                    if v is not None:
+                        xs.append(x)
                         ys.append(v)
-                ax.plot(xs, ys, "o", ms=4, color=f"C{i}", label=m)
+                        es.append(error_of(r, m))
+                    elif u is not None and u.upper_bound is not None:
+                        bx.append(x)
+                        by.append(u.upper_bound)
+                if xs:
+                    ax.errorbar(xs, ys, yerr=[list(e) for e in zip(*es, strict=True)],
+                                fmt="o", ms=4, color=f"C{i}", capsize=2, label=m)
+                if bx:
+                    ax.plot(bx, by, "v", ms=5, mfc="none", color=f"C{i}",
+                            label=f"{m}: upper bound (not supported)")
             if not numeric:
                 ax.set_xticks(range(len(values)), [str(v) for v in values])
             ax.set_yscale("log")

@@ -1,10 +1,9 @@
 """Matplotlib figures of the report, returned as inline SVG text (no fonts or files needed).
 
 Per run: time-series excerpt, amplitude spectral density with detected peaks and the
-predicted beat, Allan deviation with confidence intervals and the fitted model.
-Per campaign: effective update rate vs configured ODR, peak spacing vs achieved USART baud
-with the predicted-beat curve (:func:`benchctl.bench.timing.predict` over a fine baud grid), and
-noise terms vs each swept parameter.
+noise density (with its interval), the comb panel, the torn-event spectrum, Allan deviation
+with confidence intervals and the fitted models (an inadequate IEEE 952 fit drawn dotted,
+its legend saying so). The campaign figures are in :mod:`.sweep` and :mod:`.campaign`.
 """
 
 from __future__ import annotations
@@ -13,7 +12,6 @@ import html
 import io
 import json
 import re
-from collections import defaultdict
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -26,8 +24,6 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-from benchctl.bench import timing
-from benchctl.bench.config import BenchConfig, Profile
 from benchctl.report.model import RunReport
 from benchctl.report.reduce import reduce_mean_power
 
@@ -38,7 +34,6 @@ _RC = {
     "grid.alpha": 0.3,
 }
 MAX_PLOT_POINTS = 1500
-BEAT_GRID_POINTS = 600
 
 
 @contextmanager
@@ -60,7 +55,8 @@ def to_svg(fig: Figure, prefix: str) -> str:
     """The figure as an ``<svg>`` element (XML prolog and DOCTYPE stripped).
 
     Every element id (and each reference to one) gets ``prefix``, so several inline SVGs in
-    one page never share an id.
+    one page never share an id. ``data-axes`` holds, per axes, its labels, title and legend
+    entries as JSON (the glyphs are paths).
     """
     buf = io.StringIO()
     fig.subplots_adjust(left=0.11, right=0.98, bottom=0.15, top=0.9)  # fixed: no extra draw
@@ -69,8 +65,11 @@ def to_svg(fig: Figure, prefix: str) -> str:
     text = text[text.index("<svg"):]
     tag = re.sub(r"[^A-Za-z0-9_-]", "_", prefix)
     text = _ID_RE.sub(lambda m: f"{m.group(1)}{tag}-{m.group(2)}", text)
-    # glyphs are paths: keep the axis labels readable for tests and screen readers
-    axes = [{"x": a.get_xlabel(), "y": a.get_ylabel(), "title": a.get_title()}
+    # glyphs are paths: keep the axis labels and legend entries readable for tests and
+    # screen readers
+    axes = [{"x": a.get_xlabel(), "y": a.get_ylabel(), "title": a.get_title(),
+             "legend": [t.get_text() for t in a.get_legend().get_texts()]
+             if a.get_legend() is not None else []}
             for a in fig.get_axes()]
     attr = html.escape(json.dumps(axes, ensure_ascii=False), quote=True)
     label = html.escape("; ".join(f"{a['title']}: {a['y']} vs {a['x']}" for a in axes), quote=True)
@@ -121,7 +120,10 @@ def psd_svg(run: RunReport) -> str | None:
             ax.plot(pk, amp, "v", ms=4, color="C3", label=f"detected lines ({pk.size})")
         nd = run.metrics.get("noise_density")
         if nd:
-            ax.axhline(nd, color="0.4", ls=":", lw=0.8, label=f"noise density {nd:.4g} µg/√Hz")
+            lo, hi = error_of(run, "noise_density")
+            band = f" ({nd - lo:.4g}…{nd + hi:.4g})" if lo or hi else ""
+            ax.axhline(nd, color="0.4", ls=":", lw=0.8,
+                       label=f"noise density {nd:.4g}{band} µg/√Hz")
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel("ASD [µg/√Hz]")
         ax.set_title(f"run {run.run_id}: amplitude spectral density")
@@ -195,8 +197,31 @@ def torn_svg(run: RunReport) -> str | None:
         return to_svg(fig, fig.get_label())
 
 
+#: legend text of an IEEE 952 fit whose model does not describe the data
+INADEQUATE = "model does not describe the data"
+
+
+def fit_label(run: RunReport, attrs: dict[str, Any]) -> tuple[str, bool]:
+    """Legend text of the run's IEEE 952 fit (supported terms with their 1σ interval, χ²/dof)
+    and whether the model describes the data (attribute ``model_adequate``, else the metric)."""
+    adequate = attrs.get("model_adequate")
+    if adequate is None:
+        adequate = run.metrics.get("fit_model_adequate") != 0
+    terms = [f"{t.name}={t.value:.3g} ({t.low:.3g}…{t.high:.3g}) {t.unit}"
+             if t.low is not None and t.high is not None else f"{t.name}={t.value:.3g} {t.unit}"
+             for t in run.fit_terms if t.value is not None]
+    text = "IEEE 952 fit" + (": " + ", ".join(terms) if terms else "")
+    chi = attrs.get("chi2_per_dof")
+    if chi is not None:
+        text += f"; χ²/dof {chi:.3g}"
+    if not adequate:
+        text = f"{text} — {INADEQUATE}"
+    return text, bool(adequate)
+
+
 def adev_svg(run: RunReport) -> str | None:
-    """Allan deviation with CIs; each fit drawn only over its fit range, excluded τ shaded."""
+    """Allan deviation with CIs; each fit drawn only over its fit range, excluded τ shaded; an
+    IEEE 952 fit whose model does not describe the data dotted in grey, its legend says so."""
     if run.adev is None or run.adev.x.size == 0:
         return None
     s = run.adev
@@ -205,25 +230,25 @@ def adev_svg(run: RunReport) -> str | None:
         if s.lo is not None and s.hi is not None:
             ax.fill_between(s.x, s.lo, s.hi, alpha=0.25, color="C0", label="confidence interval")
         ax.loglog(s.x, s.y, "o-", ms=2.5, lw=0.8, label="Allan deviation")
-        fits = [("fit_ieee952", "IEEE 952 fit"), ("fit_bench", "bench model a1…a5")]
         ranges = []
-        for i, (name, label) in enumerate(fits):
+        for i, name in enumerate(("fit_ieee952", "fit_bench")):
             cols = _curve(run, name, "tau_s", "adev_g")
             if cols is None or cols[0].size == 0:
                 continue
             tau, dev = cols
             attrs = run.curves[name].attrs
-            text = label
-            if name == "fit_ieee952" and run.fit_terms:
-                text += ": " + ", ".join(f"{t.name}={t.value:.3g} {t.unit}" for t in run.fit_terms
-                                         if t.value is not None)
-                chi = attrs.get("chi2_per_dof")
-                if chi is not None:
-                    text += f"; χ²/dof {chi:.3g}"
-            if name == "fit_bench" and "rms_residual_g" in attrs:
-                text += f": rms residual {attrs['rms_residual_g'] * 1e6:.3g} µg"
+            style, color = "--", f"C{3 + i}"
+            if name == "fit_ieee952":
+                text, adequate = fit_label(run, attrs)
+                if not adequate:
+                    style, color = ":", "0.45"
+            else:
+                text = "bench model a1…a5"
+                if "rms_residual_g" in attrs:
+                    text += f": rms residual {attrs['rms_residual_g'] * 1e6:.3g} µg"
             ok = np.isfinite(dev) & (dev > 0)
-            ax.loglog(tau[ok], dev[ok] * 1e6, "--", color=f"C{3 + i}", lw=0.9, label=text)
+            ax.loglog(tau[ok], dev[ok] * 1e6, style, color=color, lw=1.1 if style == ":" else 0.9,
+                      label=text)
             ranges.append((float(attrs.get("tau_min_s", tau.min())),
                            float(attrs.get("tau_max_s", tau.max()))))
         if ranges:
@@ -248,102 +273,14 @@ def run_svgs(run: RunReport) -> dict[str, str]:
     return {k: v for k, v in out.items() if v}
 
 
-def _profile(run: RunReport) -> Profile:
-    return BenchConfig.model_validate(run.bench).profile if run.bench else Profile()
-
-
-def rate_vs_odr_svg(runs: list[RunReport]) -> str | None:
-    """Measured update rate vs configured ODR, with nominal and predicted lines."""
-    pts = [(r.settings["odr_hz"], r.metrics["update_rate"]) for r in runs
-           if r.metrics.get("update_rate") is not None and "odr_hz" in r.settings]
-    if not pts:
-        return None
-    odr, rate = np.array(pts, dtype=float).T
-    grid = np.unique(odr)
-    predicted = [timing.update_rate_hz(o, _profile(runs[0]).sensor.odr_clock_factor) for o in grid]
-    with _figure("rate-vs-odr") as fig:
-        ax = fig.add_subplot()
-        ax.plot(grid, grid, ":", color="0.5", label="nominal ODR")
-        ax.plot(grid, predicted, "--", color="C2", label="predicted (profile clock factor)")
-        ax.plot(odr, rate, "o", color="C0", label="measured update rate")
-        if grid.size > 1 and grid.max() / grid.min() > 8:
-            ax.set_xscale("log")
-            ax.set_yscale("log")
-        ax.set_xlabel("configured ODR [Hz]")
-        ax.set_ylabel("effective update rate [Hz]")
-        ax.set_title("effective update rate vs configured ODR")
-        ax.legend(loc="best", fontsize=7)
-        return to_svg(fig, fig.get_label())
-
-
-def _beat_curve(profile: Profile, odr: float, spi: float, read_mode: Any, pacing: Any,
-                frame_format: Any, lo: float, hi: float
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(achieved baud, predicted beat Hz, predicted read-synchronous comb spacing Hz) over a
-    fine requested-baud grid; the comb spacing differs from the beat where reads oversample
-    (:mod:`benchctl.analysis.comb.expect`)."""
-    xs, ys, zs = [], [], []
-    for b in np.linspace(lo, hi, BEAT_GRID_POINTS):
-        try:
-            p = timing.predict(profile, odr, float(b), spi, read_mode, pacing, frame_format)
-        except ValueError:
-            continue
-        xs.append(p.achieved_baud)
-        ys.append(p.beat_hz)
-        zs.append(p.comb_spacing_hz)
-    order = np.argsort(xs)
-    return np.asarray(xs)[order], np.asarray(ys)[order], np.asarray(zs)[order]
-
-
-def peaks_vs_baud_svg(runs: list[RunReport]) -> str | None:
-    """Detected peak spacing vs achieved baud, with the predicted beat curve per ODR group."""
-    groups: dict[tuple[Any, ...], list[RunReport]] = defaultdict(list)
-    for r in runs:
-        s = r.settings
-        if "usart_baud" in s and "odr_hz" in s:
-            key = (s["odr_hz"], s.get("spi_hz", 2.25e6), s.get("read_mode", "pair"),
-                   s.get("pacing", "tc"), s.get("frame_format", "paper"))
-            groups[key].append(r)
-    bauds_all = {r.settings["usart_baud"] for r in runs if "usart_baud" in r.settings}
-    if not groups or len(bauds_all) < 2:
-        return None
-    with _figure("peaks-vs-baud", height=3.4) as fig:
-        ax = fig.add_subplot()
-        for i, (key, members) in enumerate(sorted(groups.items())):
-            odr, spi, mode, pacing, fmt = key
-            prof = _profile(members[0])
-            bauds = np.array([m.settings["usart_baud"] for m in members], dtype=float)
-            lo, hi = bauds.min(), bauds.max()
-            pad = 0.02 * (hi - lo) + 1.0
-            cx, cy, cz = _beat_curve(prof, odr, spi, mode, pacing, fmt, lo - pad, hi + pad)
-            color = f"C{i % 10}"
-            ax.plot(cx, cy, "-", lw=0.8, color=color, label=f"predicted beat, ODR {odr:g} Hz")
-            if cz.size and np.any(np.abs(cz - cy) > 0.01 * np.maximum(cy, 1e-12)):
-                ax.plot(cx, cz, ":", lw=0.9, color=color,
-                        label=f"predicted read-synchronous comb spacing, ODR {odr:g} Hz")
-            mx, my = [], []
-            for m in members:  # the PSD comb spacing, else the measured beat (torn events)
-                v = m.metrics.get("peak_spacing") or m.metrics.get("beat")
-                if v is not None:
-                    mx.append(timing.achieved_baud(m.settings["usart_baud"],
-                                                   prof.mcu.usart_clock_hz))
-                    my.append(v)
-            if mx:
-                ax.plot(mx, my, "o", ms=4, color=color,
-                        label=f"measured comb spacing / beat, ODR {odr:g} Hz")
-        ax.set_xlabel("achieved USART baud [bit/s]")
-        ax.set_ylabel("comb spacing (peak interval) [Hz]")
-        ax.set_title("comb spacing vs achieved baud (sample PSD comb, else torn-event comb)")
-        ax.legend(loc="best", fontsize=6)
-        return to_svg(fig, fig.get_label())
-
-
-def swept_parameters(runs: list[RunReport]) -> list[str]:
-    """Run settings that take more than one value across the runs (excluding repeat)."""
-    keys: dict[str, set[Any]] = defaultdict(set)
-    for r in runs:
-        for k, v in r.settings.items():
-            if k not in ("repeat", "capture") and isinstance(v, int | float | str):
-                keys[k].add(v)
-    return [k for k in ("odr_hz", "usart_baud", "spi_hz", "axis", "read_mode", "pacing",
-                        "range_g", "full_res") if len(keys.get(k, ())) > 1]
+def error_of(run: RunReport, metric: str) -> tuple[float, float]:
+    """(below, above) the metric's value of its uncertainty (1σ standard error, interval or
+    bound) for error bars; (0, 0) without one."""
+    v, u = run.metrics.get(metric), run.uncertainty.get(metric)
+    if v is None or u is None:
+        return 0.0, 0.0
+    if u.kind == "stderr" and u.stderr is not None:
+        return u.stderr, u.stderr
+    if u.low is not None and u.high is not None:
+        return max(float(v) - u.low, 0.0), max(u.high - float(v), 0.0)
+    return 0.0, 0.0
