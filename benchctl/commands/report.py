@@ -86,9 +86,6 @@ def register(app: typer.Typer) -> None:
                 import webbrowser
 
                 webbrowser.open(url)
-        if not check:
-            for note in info.notes:
-                print(f"note: {note}")
         if check:
             failures = print_check(report, info, sys.stdout)
             # sys.exit, not typer.Exit: app(standalone_mode=False) returns Exit codes unused

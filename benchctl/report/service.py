@@ -22,6 +22,7 @@ from benchctl.report.compute.campaign_info import (
 from benchctl.report.compute.curves import write_curves
 from benchctl.report.compute.filters_campaign import campaign_filter_table
 from benchctl.report.compute.mechanism import mechanism_verdict
+from benchctl.report.compute.notes import hoist_common_notes
 from benchctl.report.compute.options import Selection, apply_overrides
 from benchctl.report.files import write_files
 from benchctl.report.model import CampaignReport
@@ -106,6 +107,7 @@ def build_report(results_dir: Path | None, *, jobs: int | None = None,
         versions=versions(),
         generated_utc=datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         campaign_path=info.source,
+        notes=[*info.notes, *hoist_common_notes(runs)],
     )
     report.expectations = expect_mod.evaluate(runs, info.expectations)
     report.mechanism = mechanism_verdict(report.runs)
@@ -167,10 +169,10 @@ def check_limits(report: CampaignReport, info: CampaignInfo) -> list[str]:
 
 
 def print_check(report: CampaignReport, info: CampaignInfo, stream: TextIO) -> list[str]:
-    """Print the ``--check`` verdict; returns the failure lines (empty: all passed)."""
+    """Print the ``--check`` verdict; returns the failure lines (empty: all passed). The
+    campaign's notes are printed with the run table
+    (:func:`benchctl.report.render.terminal.print_report`)."""
     lines = check_limits(report, info)
-    for note in info.notes:
-        print(f"note: {note}", file=stream)
     for line in lines:
         print(line, file=stream)
     n, n_exp = len(info.limits), len(info.expectations)
