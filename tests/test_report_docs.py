@@ -12,13 +12,16 @@ DOCS = DOC.parent
 
 
 def test_metrics_table_matches_registry() -> None:
+    """Name, unit, meaning and how its uncertainty is stated, per metric."""
     text = DOC.read_text(encoding="utf-8")
     block = text.split("<!-- metrics-table")[1].split("<!-- /metrics-table -->")[0]
-    rows = re.findall(r"^\| `([a-z0-9_]+)` \| ([^|]*) \| (.*) \|$", block, flags=re.M)
+    rows = re.findall(r"^\| `([a-z0-9_]+)` \| (.*) \|$", block, flags=re.M)
     assert [r[0] for r in rows] == list(METRICS)
-    for name, unit, meaning in rows:
-        assert unit.strip() == METRICS[name].unit, name
-        assert meaning.replace("\\|", "|").strip() == METRICS[name].description, name
+    for name, rest in rows:
+        cells = [c.replace("\\|", "|").strip() for c in re.split(r"(?<!\\)\|", rest)]
+        m = METRICS[name]
+        assert cells == [m.unit, m.description, m.uncertainty], name
+        assert m.uncertainty, f"{name}: the registry must say how its uncertainty is stated"
 
 
 def test_settings_table_matches_the_analysis_model() -> None:
