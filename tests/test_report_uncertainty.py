@@ -206,3 +206,37 @@ def test_sigma_of_an_interval_at_another_level() -> None:
     u = model.Uncertainty("interval", low=80.0, high=120.0, confidence=0.95)
     assert u.sigma() == pytest.approx(20.0 / 1.959964, rel=1e-6)
     assert model.Uncertainty("bound", low=1.0, high=2.0).sigma() is None
+
+
+def test_the_analysis_interval_of_the_adev_minimum_is_shown_when_it_has_one(
+        recorded: Fixture) -> None:
+    """``AllanResult.adev_min_ci_g`` (the stats side's interval of the minimum itself, with
+    its own level ``adev_min_confidence``) replaces the per-τ interval; ``AllanResult.warnings``
+    become notes qualifying adev_min. Constructed here: the fields are the stats engineer's."""
+    from dataclasses import dataclass, fields
+
+    from benchctl.analysis.allan.deviation import AllanResult
+
+    @dataclass(frozen=True)
+    class WithMinimum(AllanResult):
+        adev_min_ci_g: tuple[float, float] | None = None
+        adev_min_confidence: float | None = None
+        warnings: tuple[str, ...] = ()
+
+    rec, _ = recorded
+    av = rec.allan
+    k = int(np.nanargmin(av.adev_g))
+    lo, hi = 0.9 * av.adev_g[k], 1.2 * av.adev_g[k]
+    warn = "intervals at τ ≥ 300 s rest on the mixture outside what it describes"
+    got = WithMinimum(**{f.name: getattr(av, f.name) for f in fields(av)},
+                      adev_min_ci_g=(lo, hi), adev_min_confidence=0.95, warnings=(warn,))
+    out = from_recording(replace(rec, allan=got))
+    u = out.uncertainty["adev_min"]
+    assert (u.kind, u.confidence) == ("interval", 0.95)
+    assert (u.low, u.high) == pytest.approx((lo * 1e6, hi * 1e6), rel=1e-12)
+    assert u.sigma() == pytest.approx((hi - lo) * 1e6 / 2 / 1.959964, rel=1e-6)
+    assert out.caveats["adev_min"] == [f"Allan deviation: {warn}"]
+    assert f"Allan deviation: {warn}" in out.notes
+    plain = from_recording(rec)  # without the fields: the ADEV interval at that τ
+    assert plain.uncertainty["adev_min"].low == pytest.approx(av.ci_low_g[k] * 1e6, rel=1e-12)
+    assert "adev_min" not in plain.caveats
