@@ -127,6 +127,24 @@ def test_terminal_and_analyze_text_print_the_notes(inadequate: Fixture) -> None:
     assert re.search(r"\[notes? 1", n_line), n_line
 
 
+
+def test_the_kalibr_file_of_an_inadequate_fit_says_so(inadequate: Fixture,
+                                                       tmp_path: Path) -> None:
+    import yaml
+
+    from benchctl.report.tools.export import export_runs
+
+    _, run = inadequate
+    run.metrics.setdefault("frame_rate", FS)
+    text = export_runs([run], tmp_path, ["metrics"], kalibr=True)[-1].read_text("utf-8")
+    chi = run.metrics["fit_chi2_per_dof"]
+    assert f"# WARNING: the power-law model does not describe the data (chi2/dof {chi:.3g})" in text
+    assert yaml.safe_load(text)["accelerometer_noise_density"] > 0  # still valid YAML
+    good = report_of(analyze_samples(record(0.0, seed=1), FS))
+    good.metrics.setdefault("frame_rate", FS)
+    text = export_runs([good], tmp_path / "g", ["metrics"], kalibr=True)[-1].read_text("utf-8")
+    assert "WARNING" not in text
+
 @pytest.mark.slow
 @pytest.mark.skipif(not ADIS.is_file(), reason=f"real recording not available: {ADIS}")
 def test_analyze_adis16405_shows_adequacy_and_every_term_with_its_interval(

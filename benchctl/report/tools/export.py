@@ -17,6 +17,7 @@ import csv
 import io
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -127,10 +128,15 @@ def _terms_from_attrs(attrs: dict) -> dict[str, NoiseTerm]:
 
 
 class _FitView:
-    """The fit terms as :func:`benchctl.report.tools.kalibr.kalibr_yaml` reads them."""
+    """The fit terms and its adequacy (curve attributes) as
+    :func:`benchctl.report.tools.kalibr.kalibr_yaml` reads them."""
 
-    def __init__(self, terms: dict[str, NoiseTerm]) -> None:
+    def __init__(self, terms: dict[str, NoiseTerm], attrs: dict[str, Any]) -> None:
         self.terms = terms
+        adequate = attrs.get("model_adequate")
+        self.model_adequate = None if adequate is None else bool(adequate)
+        chi = attrs.get("chi2_per_dof")
+        self.chi2_per_dof = None if chi is None else float(chi)
 
 
 def export_runs(runs: Sequence[RunReport], out_dir: Path, what: Sequence[str],
@@ -166,6 +172,6 @@ def export_runs(runs: Sequence[RunReport], out_dir: Path, what: Sequence[str],
             rate = r.metrics.get("update_rate") or r.metrics.get("frame_rate")
             if fit is None or not rate:
                 raise ConfigError(f"run {r.index} {r.run_id}: no IEEE 952 fit, no imu.yaml")
-            text = kalibr_yaml(_FitView(_terms_from_attrs(fit.attrs)), float(rate))
+            text = kalibr_yaml(_FitView(_terms_from_attrs(fit.attrs), fit.attrs), float(rate))
             written.append(_write(out_dir / f"{key}.imu.yaml", text))
     return written

@@ -14,8 +14,9 @@ Kalibr key                         from                                  unit
 Kalibr's white-noise density is the *continuous-time* density σ_a of its model, which is the
 IEEE 952 N (AVAR N²/τ) — not the one-sided ASD of the PSD (√2·N). Its random walk σ_ba is the
 IEEE 952 K. A term the fit does not support is written as its upper bound with a comment
-saying so; without any value :class:`ValueError` says why. The gyroscope keys Kalibr also
-needs are not written (commented): this bench measures an accelerometer only.
+saying so; a fit whose model does not describe the data (``model_adequate`` False) gets a
+warning comment at the top; without any value :class:`ValueError` says why. The gyroscope
+keys Kalibr also needs are not written (commented): this bench measures an accelerometer only.
 """
 
 from __future__ import annotations
@@ -28,6 +29,12 @@ G = 9.80665  # m/s² per g
 def kalibr_yaml(fit: Any, rate_hz: float, *, topic: str = "/imu0") -> str:
     """imu.yaml text for an :class:`benchctl.analysis.fit.ieee952.Ieee952Fit` (terms in g units)."""
     lines = ["# accelerometer noise from benchctl's IEEE 952 fit (see docs/report.md)"]
+    if getattr(fit, "model_adequate", True) is False:
+        chi = getattr(fit, "chi2_per_dof", None)
+        chi_text = "" if chi is None else f" (chi2/dof {float(chi):.3g})"
+        lines.append(f"# WARNING: the power-law model does not describe the data{chi_text}: "
+                     "N and K below carry")
+        lines.append("# the systematic error the fit had to add; see the run's notes")
 
     def term(name: str, key: str) -> None:
         t = fit.terms.get(name)
