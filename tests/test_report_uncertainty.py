@@ -240,3 +240,16 @@ def test_the_analysis_interval_of_the_adev_minimum_is_shown_when_it_has_one(
     plain = from_recording(rec)  # without the fields: the ADEV interval at that τ
     assert plain.uncertainty["adev_min"].low == pytest.approx(av.ci_low_g[k] * 1e6, rel=1e-12)
     assert "adev_min" not in plain.caveats
+
+
+def test_the_record_notes_of_the_analysis_reach_every_output(recorded: Fixture) -> None:
+    """``RecordingAnalysis.notes`` (e.g. the spectrum's "nperseg longer than the record"
+    warning, filled by the analysis side) are run notes: report.json, analyze text."""
+    rec, _ = recorded
+    text = "nperseg 65536 is longer than the record (62491 samples): clipped to 62491"
+    run = RunReport(path="rec.csv", run_id="rec", index=0, status="complete")
+    fill_report(run, from_recording(replace(rec, notes=(text,))))
+    assert text in run.notes and text in writers.run_to_json(run)["notes"]
+    buf = io.StringIO()
+    print_run(run, buf)
+    assert f"note {run.notes.index(text) + 1}: {text}" in buf.getvalue().splitlines()
