@@ -253,3 +253,11 @@ def test_the_record_notes_of_the_analysis_reach_every_output(recorded: Fixture) 
     buf = io.StringIO()
     print_run(run, buf)
     assert f"note {run.notes.index(text) + 1}: {text}" in buf.getvalue().splitlines()
+
+
+def test_an_interval_with_its_degrees_of_freedom_reads_as_one_phrase() -> None:
+    from benchctl.report.tables import uncertainty_kind, uncertainty_text
+
+    u = model.Uncertainty("interval", low=518.3, high=519.6, confidence=0.683, dof=344724.0)
+    assert uncertainty_text(u) == "68.3 % interval 518.3…519.6, 344724 dof"
+    assert uncertainty_kind(u) == "68.3 % interval (344724 dof)"

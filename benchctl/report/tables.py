@@ -261,7 +261,7 @@ def uncertainty_kind(u: Uncertainty) -> str:
 
 def uncertainty_text(u: Uncertainty) -> str:
     """What the uncertainty is, in words: ``± 0.00031 (1σ standard error)``, ``68.3 %
-    interval 289.1…294 (3400 dof)``, ``bound 85.2…97.3``, ``upper bound 12.3 (the data do not
+    interval 289.1…294, 3400 dof``, ``bound 85.2…97.3``, ``upper bound 12.3 (the data do not
     support the term)``."""
     if u.kind == "stderr" and u.stderr is not None:
         return f"± {fmt(u.stderr)} (1σ standard error)"
@@ -271,7 +271,7 @@ def uncertainty_text(u: Uncertainty) -> str:
         return ""
     if u.kind in ("bound", "range"):
         return f"{u.kind} {fmt(u.low)}…{fmt(u.high)}"
-    dof = "" if u.dof is None else f" ({fmt(float(u.dof))} dof)"
+    dof = "" if u.dof is None else f", {fmt(float(u.dof))} dof"
     return f"{100 * (u.confidence or 0.683):.1f} % interval {fmt(u.low)}…{fmt(u.high)}{dof}"
 
 
