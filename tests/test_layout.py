@@ -184,6 +184,7 @@ ANALYSIS_ROOMS: dict[str, set[str]] = {
     "comb": {"spectrum", "beat", "rate", "settings"},
     "calibration": {"rate"},
     "filtered": {"filters", "settings"},
+    "mismatch": {"allan", "fit"},
     "pipeline": {"spectrum", "allan", "fit", "filters", "settings", "beat", "rate", "comb",
                  "filtered"},
     "__init__": {"pipeline", "settings", "spectrum", "allan", "fit", "beat", "rate", "comb"},
