@@ -19,7 +19,7 @@ sweep:
 zip:
   - [odr_hz, usart_baud]        # five settings, not a 5 x 5 grid
 capture:
-  duration_s: 30     # per run, s: 26 000 … 138 000 frames
+  duration_s: 60     # per run, s: 52 000 … 277 000 frames (K to ≈ 7 %)
   settle_s: 0.2
 analysis:
   nperseg: 4096      # ≥ 12 Welch segments at the slowest frame rate (865 Hz)

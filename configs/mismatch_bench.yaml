@@ -1,6 +1,6 @@
 # The mismatch campaign's bench (campaigns/mismatch.yaml, docs/analysis/mismatch.md): the paper
 # bench's timing with ONE true noise configuration on x and y — white 290 µg/√Hz (IEEE N =
-# 205 µg/√Hz) + random walk K 5000 µg/√s (large, so that a 30 s run resolves K) — both axes level
+# 205 µg/√Hz) + random walk K 5000 µg/√s (large, so that a 60 s run resolves K) — both axes level
 # at 0 g without offset (both cross the 0x00/0xFF byte boundary: pair reads tear on both).
 # Interference ON on x (the paper's 15 mg point-sampled 16 µs pulse at each SPI read), OFF on y.
 name: mismatch

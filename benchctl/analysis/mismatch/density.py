@@ -12,6 +12,9 @@ the frame rate is the finite sum
 * hold (f_u < f_r): R_f(h) = σ²·(1 − h·f_u/f_r)₊, S_f = 2N²·Σ_k sinc²((f + k f_r)/f_u) — the
   hold's sinc² roll-off towards f_u (0.875 in power at f_u/5), with its images folded.
 
+The sensor's own PSD is the same sum with f_r = f_u (frames = updates): 2N² for white noise,
+4Q²f_u·(1 − cos(2πf/f_u)) for Q. The density ratio compares both over the same band.
+
 Only the stationary terms (N, and Q = white noise of the *phase*) have a floor; flicker, random
 walk and ramp are taken as negligible inside a density band (state it when they are not).
 The density estimator is the median ASD over the band's Welch bins
@@ -61,13 +64,15 @@ def band_bins(band_hz: tuple[float, float], f_r: float, nperseg: int) -> np.ndar
 
 def density_ratio(noise: SensorNoise, band_hz: tuple[float, float], f_r: float, f_u: float, *,
                   nperseg: int, dup_fraction: float = 0.0) -> float:
-    """Expected band density (median ASD over the band's Welch bins) of the frame record
-    divided by the sensor's white density √2·N (``noise.N`` > 0; its Q adds to the floor)."""
-    if noise.N <= 0:
-        raise ValueError("the density ratio needs a white term N > 0")
+    """Expected band density of the frame record (median ASD over the band's Welch bins) over
+    the sensor's own band density (its update record's PSD, = 2N² without Q, at the same
+    frequencies: the band lies below min(f_r, f_u)/2). ``noise`` needs N > 0 or Q > 0."""
+    if noise.N <= 0 and noise.Q <= 0:
+        raise ValueError("the density ratio needs a white term N > 0 or Q > 0")
     f = band_bins(band_hz, f_r, nperseg)
-    psd = np.maximum(frame_psd(noise, f, f_r, f_u, dup_fraction), 0.0)
-    return float(np.median(np.sqrt(psd))) / (math.sqrt(2.0) * noise.N)
+    frame = np.maximum(frame_psd(noise, f, f_r, f_u, dup_fraction), 0.0)
+    own = np.maximum(frame_psd(noise, f, f_u, f_u), 0.0)
+    return float(np.median(np.sqrt(frame)) / np.median(np.sqrt(own)))
 
 
 def white_long_tau_ratio(f_r: float, f_u: float) -> float:

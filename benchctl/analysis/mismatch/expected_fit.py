@@ -66,3 +66,19 @@ def expected_fit(tau_s: np.ndarray, avar_g2: np.ndarray, weights: np.ndarray,
         if done:
             break
     return {t: float(np.sqrt(max(v, 0.0))) for t, v in zip(terms, c, strict=True)}
+
+
+def fit_response(tau_s: np.ndarray, mu_g2: np.ndarray, weights: np.ndarray,
+                 terms: Sequence[str], data_basis: np.ndarray) -> np.ndarray:
+    """Linear map A (terms × columns) from data to fitted squared coefficients at a fixed point
+    of the fit: c′ = (GᵀWG)⁻¹GᵀW·d with W = ν/μ² at the fitted curve ``mu_g2`` (the ML
+    equations there are linear in the data d). ``data_basis`` (points × columns): the data
+    produced per unit of each column (e.g. the frame AVAR of each sensor term), so
+    E[c′] = A·c for sensor squared coefficients c."""
+    tau = np.asarray(tau_s, dtype=float)
+    g = np.column_stack([term_basis(t, tau) for t in terms])
+    w = np.asarray(weights, dtype=float) / np.asarray(mu_g2, dtype=float) ** 2
+    scale = np.sqrt(w @ g**2)  # column scaling keeps GᵀWG well conditioned
+    gs = g / scale
+    gtw = gs.T * w
+    return np.linalg.solve(gtw @ gs, gtw @ np.asarray(data_basis, dtype=float)) / scale[:, None]

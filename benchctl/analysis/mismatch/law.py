@@ -4,7 +4,8 @@
 (:mod:`.variogram`: zero-order hold, decimation, repaired torn reads), the coefficients the
 IEEE 952 fit returns on it over the fit's τ points (:mod:`.expected_fit`) and the band density
 (:mod:`.density`). Ratios k′/k are those coefficients over the sensor's; the density ratio is
-the expected median ASD over the band divided by the sensor's white density √2·N.
+the expected median ASD over the band divided by the sensor's own over the same band (√2·N
+for white noise).
 
 Regimes (ratio r = f_r/f_u): ``hold`` r > 1 + :data:`NEAR_SYNC`, ``skip`` r < 1 − NEAR_SYNC,
 ``near-synchronous`` between (the white bias |√(1/r) − 1| is < 1.3 % there).
@@ -42,17 +43,24 @@ def regime_of(frame_rate_hz: float, update_rate_hz: float) -> Regime:
 
 
 def duplicate_fraction(read_mode: ReadMode, torn_fraction: float, frame_rate_hz: float,
-                       update_rate_hz: float) -> float:
-    """Share of frames the torn-read repair turns into a copy of the previous frame's update:
-    the torn fraction with pair reads when f_u > f_r (the previous frame saw another update);
-    0 when reads are faster (the previous frame read the same update: the repair is exact)."""
+                       update_rate_hz: float, latch_offset_s: float = 0.0) -> float:
+    """Share of frames the torn-read repair turns into a copy of *another* update: a torn frame
+    k straddles an update ε ∈ (0, Δ) after its DATAx0 latch (Δ = ``latch_offset_s``, the pair
+    mode's DATAx1 delay); frame k − 1 saw the same update as frame k only when T_u − T_r > ε.
+    So the torn fraction × clip(1 − (T_u − T_r)/Δ, 0, 1): all of it when f_u ≥ f_r, none in
+    the hold regime proper (T_u − T_r ≫ Δ), part of it near synchronism; 0 with burst reads."""
     if read_mode not in ("pair", "burst"):
         raise ValueError(f"read_mode {read_mode!r} not allowed (pair, burst)")
     if not 0.0 <= torn_fraction < 0.5:
         raise ValueError(f"torn_fraction must be in [0, 0.5), got {torn_fraction!r}")
-    if read_mode == "burst" or update_rate_hz <= frame_rate_hz:
+    if read_mode == "burst" or torn_fraction == 0.0:
         return 0.0
-    return float(torn_fraction)
+    if update_rate_hz >= frame_rate_hz:
+        return float(torn_fraction)
+    gap = 1.0 / update_rate_hz - 1.0 / frame_rate_hz
+    if latch_offset_s <= 0.0:
+        return 0.0
+    return float(torn_fraction) * min(1.0, max(0.0, 1.0 - gap / latch_offset_s))
 
 
 def fit_taus(n_frames: int, frame_rate_hz: float, *, tau_min_s: float | None = None,
@@ -76,7 +84,7 @@ class MismatchLaw(Result):
     updates at ``update_rate_hz`` (Hz). ``ratio`` = f_r/f_u; ``expected`` the coefficients the
     fit returns on average over ``tau_s`` (s) with ``fitted_terms``; ``k_ratio`` expected/sensor
     per fitted term (None where the sensor's term is 0); ``avar_ratio`` frame/sensor AVAR at
-    ``tau_s``; ``density_ratio`` expected band density / (√2·N) (None: no band)."""
+    ``tau_s``; ``density_ratio`` expected band density / the sensor's own (None: no band)."""
 
     frame_rate_hz: float
     update_rate_hz: float
@@ -104,6 +112,7 @@ def mismatch_law(
     fitted_terms: Sequence[str] | None = None,
     read_mode: ReadMode = "burst",
     torn_fraction: float = 0.0,
+    latch_offset_s: float = 0.0,
     band_hz: tuple[float, float] | None = None,
     nperseg: int = 16384,
     floor: float = SYSTEMATIC_FLOOR,
@@ -111,13 +120,14 @@ def mismatch_law(
     """The law for one run (see the module docstring). ``tau_s``: the fit's τ points
     (:func:`fit_taus`); ``n_frames``: record length (EDF of the points); ``fitted_terms``: the
     terms the fit kept (default: the sensor's non-zero ones); ``torn_fraction``: torn reads per
-    frame, repaired (pair reads); ``band_hz``/``nperseg``: the density band and Welch length."""
+    frame, repaired (pair reads), ``latch_offset_s`` the pair mode's DATAx1 delay
+    (:func:`duplicate_fraction`); ``band_hz``/``nperseg``: the density band and Welch length."""
     f_r, f_u = float(frame_rate_hz), float(update_rate_hz)
     if f_r <= 0 or f_u <= 0:
         raise ValueError(f"rates must be positive, got f_r={f_r!r}, f_u={f_u!r} Hz")
     terms = tuple(t for t in TERMS if t in (fitted_terms if fitted_terms is not None
                                             else [n for n in TERMS if sensor.get(n) > 0]))
-    dup = duplicate_fraction(read_mode, torn_fraction, f_r, f_u)
+    dup = duplicate_fraction(read_mode, torn_fraction, f_r, f_u, latch_offset_s)
     tau = np.asarray(tau_s, dtype=float)
     parts = frame_avar_terms(sensor, tau, f_r, f_u, dup)
     frame = np.sum(np.stack(list(parts.values())), axis=0)
@@ -131,7 +141,7 @@ def mismatch_law(
     k_ratio = {t: (expected[t] / sensor.get(t) if sensor.get(t) > 0 else None) for t in expected}
     dens = None
     if band_hz is not None:
-        white = sensor if sensor.N > 0 else SensorNoise(N=1.0)
+        white = sensor if sensor.N > 0 or sensor.Q > 0 else SensorNoise(N=1.0)
         dens = density_ratio(white, band_hz, f_r, f_u, nperseg=nperseg, dup_fraction=dup)
     return MismatchLaw(
         frame_rate_hz=f_r, update_rate_hz=f_u, ratio=f_r / f_u, regime=regime_of(f_r, f_u),
