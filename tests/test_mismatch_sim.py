@@ -8,7 +8,6 @@ from __future__ import annotations
 import math
 
 import pytest
-
 from mismatch_runs import Replay, campaign, replay
 
 BENCH, RUNS, ANALYSIS = campaign()

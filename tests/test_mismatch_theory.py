@@ -21,7 +21,7 @@ from benchctl.analysis.mismatch import (
     sensor_avar,
     white_long_tau_ratio,
 )
-from benchctl.analysis.mismatch.expected_fit import point_weights
+from benchctl.analysis.mismatch.response import point_weights
 from benchctl.analysis.mismatch.variogram import frame_avar_terms
 
 F_U = 3110.4  # ODR 3200 x 0.972

@@ -5,7 +5,9 @@ or decimated (f_r < f_u). Pure functions (docs/analysis/mismatch.md):
 
 * :func:`mismatch_law` — expected as-sampled k′ and k′/k for Q, N, B, K, R (over the fit's τ
   points, :func:`fit_taus`) and for the band density, from f_r/f_u, the read mode and the torn
-  fraction; :func:`regime_of` names the regime (hold, near-synchronous, skip).
+  fraction; :func:`regime_of` names the regime (hold, near-synchronous, skip);
+  :func:`update_autocorrelation` measures a sensor's own update correlation (filters narrower
+  than ODR/2 alias less).
 * :func:`refer_to_sensor` — as-sampled estimates (:class:`Estimate`) → referred-to-sensor
   values with intervals, the factor used and its uncertainty, and notes.
 * building blocks: :func:`frame_avar` / :func:`frame_avar_terms` (exact expected AVAR of the
@@ -27,11 +29,12 @@ __getattr__, __dir__ = lazy_exports(__name__, {
     "frame_psd": ".density",
     "density_ratio": ".density",
     "white_long_tau_ratio": ".density",
-    "expected_fit": ".expected_fit",
+    "expected_fit": ".response",
     "MismatchLaw": ".law",
     "mismatch_law": ".law",
     "fit_taus": ".law",
     "regime_of": ".law",
+    "update_autocorrelation": ".law",
     "Estimate": ".refer",
     "Referred": ".refer",
     "ReferredEstimates": ".refer",
@@ -40,14 +43,20 @@ __getattr__, __dir__ = lazy_exports(__name__, {
 
 if TYPE_CHECKING:  # static checkers and IDEs see the eager imports
     from benchctl.analysis.mismatch.density import density_ratio, frame_psd, white_long_tau_ratio
-    from benchctl.analysis.mismatch.expected_fit import expected_fit
-    from benchctl.analysis.mismatch.law import MismatchLaw, fit_taus, mismatch_law, regime_of
+    from benchctl.analysis.mismatch.law import (
+        MismatchLaw,
+        fit_taus,
+        mismatch_law,
+        regime_of,
+        update_autocorrelation,
+    )
     from benchctl.analysis.mismatch.refer import (
         Estimate,
         Referred,
         ReferredEstimates,
         refer_to_sensor,
     )
+    from benchctl.analysis.mismatch.response import expected_fit
     from benchctl.analysis.mismatch.variogram import (
         SensorNoise,
         frame_avar,
@@ -71,5 +80,6 @@ __all__ = [
     "refer_to_sensor",
     "regime_of",
     "sensor_avar",
+    "update_autocorrelation",
     "white_long_tau_ratio",
 ]

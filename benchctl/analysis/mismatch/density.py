@@ -38,15 +38,15 @@ def frame_psd(noise: SensorNoise, freq_hz: np.ndarray, f_r: float, f_u: float,
     """Expected one-sided PSD (g²/Hz) of the frame record at ``freq_hz`` (Hz, 0 … f_r/2) from
     the stationary terms N and Q of ``noise``."""
     f = np.asarray(freq_hz, dtype=float)
-    h_max = math.ceil(2.0 * f_r / f_u) + 2
+    h_max = math.ceil((2.0 + len(noise.rho)) * f_r / f_u) + 2
     lags = np.arange(h_max + 1, dtype=float)
     cov = np.zeros(lags.size)
     for name in _STATIONARY:
         value = noise.get(name)
         if value == 0.0:
             continue
-        var = float(update_variogram(name, value, np.array([1e9]), f_u)[0])
-        cov += var - frame_variogram(name, value, lags, f_r, f_u, dup_fraction)
+        var = float(update_variogram(name, value, np.array([1e9]), f_u, noise.rho)[0])
+        cov += var - frame_variogram(name, value, lags, f_r, f_u, dup_fraction, noise.rho)
     phase = 2.0 * math.pi * np.outer(f, lags[1:]) / f_r
     return (2.0 / f_r) * (cov[0] + 2.0 * np.cos(phase) @ cov[1:])
 

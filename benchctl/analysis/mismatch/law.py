@@ -2,7 +2,7 @@
 
 :func:`mismatch_law` composes the room: the frame record's exact expected AVAR
 (:mod:`.variogram`: zero-order hold, decimation, repaired torn reads), the coefficients the
-IEEE 952 fit returns on it over the fit's τ points (:mod:`.expected_fit`) and the band density
+IEEE 952 fit returns on it over the fit's τ points (:mod:`.response`) and the band density
 (:mod:`.density`). Ratios k′/k are those coefficients over the sensor's; the density ratio is
 the expected median ASD over the band divided by the sensor's own over the same band (√2·N
 for white noise).
@@ -23,7 +23,7 @@ from benchctl.analysis._base import Result
 from benchctl.analysis.allan.core import tau_grid
 from benchctl.analysis.fit.model import SYSTEMATIC_FLOOR
 from benchctl.analysis.mismatch.density import density_ratio
-from benchctl.analysis.mismatch.expected_fit import expected_fit, point_weights
+from benchctl.analysis.mismatch.response import expected_fit, point_weights
 from benchctl.analysis.mismatch.variogram import (
     TERMS,
     SensorNoise,
@@ -141,7 +141,7 @@ def mismatch_law(
     k_ratio = {t: (expected[t] / sensor.get(t) if sensor.get(t) > 0 else None) for t in expected}
     dens = None
     if band_hz is not None:
-        white = sensor if sensor.N > 0 or sensor.Q > 0 else SensorNoise(N=1.0)
+        white = sensor if sensor.N > 0 or sensor.Q > 0 else SensorNoise(N=1.0, rho=sensor.rho)
         dens = density_ratio(white, band_hz, f_r, f_u, nperseg=nperseg, dup_fraction=dup)
     return MismatchLaw(
         frame_rate_hz=f_r, update_rate_hz=f_u, ratio=f_r / f_u, regime=regime_of(f_r, f_u),
@@ -151,3 +151,16 @@ def mismatch_law(
         density_band_hz=None if band_hz is None else (float(band_hz[0]), float(band_hz[1])),
         density_ratio=dens,
     )
+
+
+def update_autocorrelation(updates: np.ndarray, max_lag: int = 4) -> tuple[float, ...]:
+    """Correlation of the *white* part of a sensor's own update sequence (one value per update)
+    at lags 1 … ``max_lag``, from its variogram: ρ_j = 1 − γ(j)/γ(2·max_lag). The slow terms
+    (flicker, random walk, low lines) barely grow between those lags, so they cancel; feed the
+    result to :func:`benchctl.analysis.mismatch.refer.refer_to_sensor` (``update_correlation``)."""
+    y = np.asarray(updates, dtype=float)
+    far = 2 * max_lag
+    if max_lag < 1 or y.size < 100 * far:
+        raise ValueError(f"need max_lag >= 1 and at least {100 * far} updates, got {y.size}")
+    gamma = [0.5 * float(np.mean((y[j:] - y[:-j]) ** 2)) for j in range(1, far + 1)]
+    return tuple(1.0 - g / gamma[-1] for g in gamma[:max_lag])

@@ -5,7 +5,7 @@ c′ = (GᵀWG)⁻¹GᵀW·d, W = ν/μ² at the fitted curve μ = G·c′ (c′
 coefficients, G the IEEE basis over the fit's τ points). The data's expectation is linear in the
 sensor's squared coefficients c: E[d] = D·c, D the exact frame AVAR of each unit sensor term
 (:func:`benchctl.analysis.mismatch.variogram.frame_avar_terms`: hold, decimation, repaired
-torn reads). So E[c′] = A·c with A = (GᵀWG)⁻¹GᵀW·D (:func:`.expected_fit.fit_response`), and the
+torn reads). So E[c′] = A·c with A = (GᵀWG)⁻¹GᵀW·D (:func:`.response.fit_response`), and the
 sensor's terms are the non-negative solution of A·c = c′ (NNLS). Off-diagonal A is the
 leakage between terms (skip: Q becomes white; hold: the short-τ deficit of N is partly fitted as
 B or Q) — a leaked term comes back as 0 with a note instead of a confident wrong value. A term
@@ -36,7 +36,6 @@ from scipy.optimize import nnls
 from benchctl.analysis._base import Result
 from benchctl.analysis.fit.model import SYSTEMATIC_FLOOR, term_basis
 from benchctl.analysis.mismatch.density import density_ratio
-from benchctl.analysis.mismatch.expected_fit import fit_response, point_weights
 from benchctl.analysis.mismatch.law import (
     MismatchLaw,
     ReadMode,
@@ -45,6 +44,7 @@ from benchctl.analysis.mismatch.law import (
     mismatch_law,
     regime_of,
 )
+from benchctl.analysis.mismatch.response import fit_response, point_weights
 from benchctl.analysis.mismatch.variogram import TERMS, SensorNoise, frame_avar_terms
 
 LARGE = 0.05
@@ -105,12 +105,13 @@ class _Setup:
     c_prime: np.ndarray
     weights: np.ndarray
     mu: np.ndarray
+    rho: tuple[float, ...]
 
 
 def _solve(st: _Setup, f_u: float,
            dup: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(sensor squared coefficients c, referable mask, A⁻¹ on the referable block, A) at f_u."""
-    cols = [frame_avar_terms(SensorNoise(**{t: 1.0}), st.tau, st.f_r, f_u, dup)[t]
+    cols = [frame_avar_terms(SensorNoise(rho=st.rho).unit(t), st.tau, st.f_r, f_u, dup)[t]
             for t in st.terms]
     a = fit_response(st.tau, st.mu, st.weights, st.terms, np.column_stack(cols))
     ok = np.diag(a) >= MIN_FACTOR**2
@@ -146,13 +147,16 @@ def refer_to_sensor(
     floor: float = SYSTEMATIC_FLOOR,
     update_rate_measured: bool = True,
     lines_present: bool = False,
+    update_correlation: tuple[float, ...] | None = None,
 ) -> ReferredEstimates:
     """Refer ``as_sampled`` — the fit's *supported* IEEE terms by name in g units, and
     ``"density"`` (any unit, with ``band_hz``) — to the sensor (module docstring). ``tau_s``:
     the τ points the fit used; ``floor``: its systematic floor; other arguments as
     :func:`benchctl.analysis.mismatch.law.mismatch_law`. ``update_rate_measured`` False when
     f_u is the bench profile's prediction; ``lines_present`` when the record has a comb or the
-    fit excluded τ points."""
+    fit excluded τ points; ``update_correlation``: the sensor's update autocorrelation at lags
+    1, 2, … (:func:`benchctl.analysis.mismatch.law.update_autocorrelation` of its own record;
+    None: assumed white to ODR/2, with a note in the skip regime)."""
     names = [n for n in (*TERMS, DENSITY) if n in as_sampled]
     unknown = set(as_sampled) - set(names)
     if unknown:
@@ -174,6 +178,7 @@ def refer_to_sensor(
                                      "was referred",))
     terms = tuple(n for n in names if n != DENSITY and as_sampled[n].value > 0)
     tau = np.asarray(tau_s, dtype=float)
+    rho = tuple(float(x) for x in (update_correlation or ()))
     values: dict[str, Referred] = {}
     leaks: dict[str, float] = {}
     sensor = SensorNoise()
@@ -183,7 +188,7 @@ def refer_to_sensor(
         mu = np.sum(np.stack(list(parts.values())), axis=0)
         ms = np.maximum(np.round(tau * f_r), 1).astype(np.int64)
         st = _Setup(f_r, tau, int(n_frames), floor, terms, c_prime,
-                    point_weights(parts, ms, int(n_frames), floor), mu)
+                    point_weights(parts, ms, int(n_frames), floor), mu, rho)
         c, ok, inv, a = _solve(st, f_u, dup)
         sys2 = np.zeros(len(terms))
         if f_se > 0:
@@ -201,7 +206,7 @@ def refer_to_sensor(
             values[t] = _referred(t, as_sampled[t], c[j], bool(ok[j]), stat2[j], sys2[j])
             if leak[j] > LARGE and values[t].value:
                 leaks[t] = float(leak[j])
-        sensor = SensorNoise(**{t: math.sqrt(c[j]) for j, t in enumerate(terms)})
+        sensor = SensorNoise(**{t: math.sqrt(c[j]) for j, t in enumerate(terms)}, rho=rho)
     for n in names:
         if n not in values and n != DENSITY:
             values[n] = Referred(n, as_sampled[n], None, None, None, None, None)
@@ -214,6 +219,10 @@ def refer_to_sensor(
                        floor=floor) if sensor.N > 0 or sensor.Q > 0 else None
     notes = _notes(values, leaks, f_r / f_u, regime_of(f_r, f_u), dup, update_rate_measured,
                    lines_present)
+    if update_correlation is None and regime_of(f_r, f_u) == "skip" and "N" in values:
+        notes.append("the sensor's updates are taken as white up to ODR/2 (uncorrelated): a "
+                     "sensor filter narrower than ODR/2 (lag-1 correlation ρ₁) aliases less, "
+                     "the referred N is then low by about 1 − 1/√(1 + 2ρ₁)")
     return ReferredEstimates(f_r, f_u, f_se, f_r / f_u, regime_of(f_r, f_u), read_mode, dup,
                              {n: values[n] for n in names}, law, tuple(notes))
 
@@ -243,7 +252,7 @@ def _density(est: Estimate, sensor: SensorNoise, band_hz: tuple[float, float] | 
              f_r: float, f_u: float, f_se: float, nperseg: int, dup: float) -> Referred:
     if band_hz is None:
         raise ValueError("a density estimate needs its band_hz")
-    white = sensor if sensor.N > 0 or sensor.Q > 0 else SensorNoise(N=1.0)
+    white = sensor if sensor.N > 0 or sensor.Q > 0 else SensorNoise(N=1.0, rho=sensor.rho)
 
     def ratio(fu: float, d: float) -> float:
         return density_ratio(white, band_hz, f_r, fu, nperseg=nperseg, dup_fraction=d)

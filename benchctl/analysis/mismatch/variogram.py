@@ -52,20 +52,27 @@ _FLICKER = 2.0 * math.log(2.0) / math.pi
 @dataclass(frozen=True)
 class SensorNoise(Result):
     """IEEE 952 coefficients of the sensor's update sequence: ``Q`` g·s, ``N`` g/√Hz (one-sided
-    white density √2·N), ``B`` g, ``K`` g/√s, ``R`` g/s; 0 = term absent."""
+    white density √2·N at long τ), ``B`` g, ``K`` g/√s, ``R`` g/s; 0 = term absent. ``rho``:
+    autocorrelation of the white term's updates at lags 1, 2, … (the sensor's own filter
+    narrower than ODR/2); () = white up to ODR/2, i.i.d. updates."""
 
     Q: float = 0.0
     N: float = 0.0
     B: float = 0.0
     K: float = 0.0
     R: float = 0.0
+    rho: tuple[float, ...] = ()
 
     def get(self, name: str) -> float:
         return float(getattr(self, name))
 
     def only(self, name: str) -> SensorNoise:
-        """This noise with every term but ``name`` set to 0."""
-        return SensorNoise(**{name: self.get(name)})
+        """This noise with every term but ``name`` set to 0 (``rho`` kept)."""
+        return SensorNoise(**{name: self.get(name)}, rho=self.rho)
+
+    def unit(self, name: str) -> SensorNoise:
+        """Term ``name`` alone with coefficient 1 (``rho`` kept)."""
+        return SensorNoise(**{name: 1.0}, rho=self.rho)
 
 
 def sensor_avar(noise: SensorNoise, tau_s: np.ndarray) -> np.ndarray:
@@ -75,8 +82,11 @@ def sensor_avar(noise: SensorNoise, tau_s: np.ndarray) -> np.ndarray:
             + noise.K**2 * t / 3.0 + noise.R**2 * t**2 / 2.0)
 
 
-def update_variogram(name: str, value: float, lags: np.ndarray, f_u: float) -> np.ndarray:
-    """γ_u (g²) of term ``name`` with coefficient ``value`` at integer update lags ``lags``."""
+def update_variogram(name: str, value: float, lags: np.ndarray, f_u: float,
+                     rho: tuple[float, ...] = ()) -> np.ndarray:
+    """γ_u (g²) of term ``name`` with coefficient ``value`` at integer update lags ``lags``;
+    ``rho`` (N only): the updates' autocorrelation at lags 1 … L, σ² = N²f_u/(1 + 2Σρ) so that
+    the long-τ AVAR stays N²/τ, γ_u(j) = σ²(1 − ρ_j)."""
     j = np.asarray(lags, dtype=float)
     pos = j > 0
     out = np.zeros_like(j)
@@ -84,7 +94,12 @@ def update_variogram(name: str, value: float, lags: np.ndarray, f_u: float) -> n
         return out
     v2 = value * value
     if name == "N":
-        out[pos] = v2 * f_u
+        r = np.asarray(rho, dtype=float)
+        sigma2 = v2 * f_u / (1.0 + 2.0 * float(r.sum()))
+        out[pos] = sigma2
+        if r.size:
+            near = pos & (j <= r.size)
+            out[near] = sigma2 * (1.0 - r[j[near].astype(np.int64) - 1])
     elif name == "Q":
         out[pos] = np.where(j[pos] == 1, 3.0, 2.0) * v2 * f_u * f_u
     elif name == "B":
@@ -100,17 +115,17 @@ def update_variogram(name: str, value: float, lags: np.ndarray, f_u: float) -> n
 
 
 def frame_variogram(name: str, value: float, lags: np.ndarray, f_r: float, f_u: float,
-                    dup_fraction: float = 0.0) -> np.ndarray:
+                    dup_fraction: float = 0.0, rho: tuple[float, ...] = ()) -> np.ndarray:
     """γ_f (g²) of term ``name`` in the frame record at integer frame lags ``lags`` (≥ 0): the
     update variogram interpolated at lag·f_u/f_r; ``dup_fraction`` of frames duplicated."""
-    rho = f_u / f_r
+    ratio = f_u / f_r
 
     def interp(h: np.ndarray) -> np.ndarray:
-        x = np.abs(h) * rho
+        x = np.abs(h) * ratio
         lo = np.floor(x)
         w = x - lo
-        return (1.0 - w) * update_variogram(name, value, lo, f_u) + w * update_variogram(
-            name, value, lo + 1.0, f_u)
+        return (1.0 - w) * update_variogram(name, value, lo, f_u, rho) + w * update_variogram(
+            name, value, lo + 1.0, f_u, rho)
 
     h = np.asarray(lags, dtype=float)
     g = interp(h)
@@ -138,13 +153,13 @@ def avar_from_variogram(gamma: np.ndarray, ms: np.ndarray) -> np.ndarray:
 
 
 def _term_avar(name: str, value: float, lags: np.ndarray, ms: np.ndarray, f_r: float,
-               f_u: float, dup_fraction: float) -> np.ndarray:
+               f_u: float, dup_fraction: float, rho: tuple[float, ...]) -> np.ndarray:
     """AVAR of one term from its frame variogram; for the stationary terms (N, Q) the constant
     γ(∞) is taken out first (its AVAR is γ(∞)/m exactly), which keeps the prefix sums exact."""
-    gamma = frame_variogram(name, value, lags, f_r, f_u, dup_fraction)
+    gamma = frame_variogram(name, value, lags, f_r, f_u, dup_fraction, rho)
     if name not in ("N", "Q"):
         return avar_from_variogram(gamma, ms)
-    const = float(update_variogram(name, value, np.array([1e9]), f_u)[0])
+    const = float(update_variogram(name, value, np.array([1e9]), f_u, rho)[0])
     rest = np.where(lags > 0, gamma - const, 0.0)
     return const / ms.astype(float) + avar_from_variogram(rest, ms)
 
@@ -168,9 +183,11 @@ def frame_avar_terms(noise: SensorNoise, tau_s: np.ndarray, f_r: float, f_u: flo
         res = np.zeros(ms.size)
         if value != 0.0:
             if small.any():
-                res[small] = _term_avar(name, value, lags, ms[small], f_r, f_u, dup_fraction)
+                res[small] = _term_avar(name, value, lags, ms[small], f_r, f_u, dup_fraction,
+                                        noise.rho)
             if (~small).any():
-                ref = _term_avar(name, value, lags, np.array([m_ref]), f_r, f_u, dup_fraction)[0]
+                ref = _term_avar(name, value, lags, np.array([m_ref]), f_r, f_u, dup_fraction,
+                                 noise.rho)[0]
                 ratio = ref / float(sensor_avar(noise.only(name), np.array([m_ref / f_r]))[0])
                 res[~small] = ratio * sensor_avar(noise.only(name), ms[~small] / f_r)
         out[name] = res
@@ -182,3 +199,34 @@ def frame_avar(noise: SensorNoise, tau_s: np.ndarray, f_r: float, f_u: float,
     """Expected overlapping AVAR (g²) of the frame record at ``tau_s`` (s): sum of the terms."""
     parts = frame_avar_terms(noise, tau_s, f_r, f_u, dup_fraction)
     return np.sum(np.stack(list(parts.values())), axis=0)
+
+
+def empirical_variogram(updates: np.ndarray, max_lag: int) -> np.ndarray:
+    """γ̂(j) = ½·mean over n of (x_{n+j} − x_n)² of a sensor's own update record (g), at lags
+    0 … ``max_lag`` (FFT; every pair used). The model-free form of the law: feed it to
+    :func:`frame_avar_from_variogram` to predict the frame record of *this* sensor."""
+    x = np.asarray(updates, dtype=float)
+    x = x - x.mean()
+    n = x.size
+    if not 1 <= max_lag < n:
+        raise ValueError(f"max_lag must be in [1, {n - 1}], got {max_lag}")
+    size = 1 << math.ceil(math.log2(2 * n))
+    spec = np.fft.rfft(x, size)
+    acf = np.fft.irfft(spec * np.conj(spec), size)[: max_lag + 1]
+    sq = np.concatenate(([0.0], np.cumsum(x * x)))
+    j = np.arange(max_lag + 1)
+    tails = (sq[n] - sq[j]) + sq[n - j]  # Σ x²_{n+j} + Σ x²_n over the n − j pairs
+    return 0.5 * (tails - 2.0 * acf) / (n - j)
+
+
+def frame_avar_from_variogram(gamma_u: np.ndarray, tau_s: np.ndarray, f_r: float,
+                              f_u: float) -> np.ndarray:
+    """Expected AVAR (g²) of the frame record at ``tau_s`` (s) from an update variogram
+    ``gamma_u`` given at update lags 0 … L (L ≥ 2·m·f_u/f_r + 1 for the largest m = τ·f_r)."""
+    ms = np.maximum(np.round(np.asarray(tau_s, dtype=float) * f_r), 1).astype(np.int64)
+    lags = np.arange(2 * int(ms.max()) + 1, dtype=float) * (f_u / f_r)
+    if lags[-1] + 1 >= gamma_u.size:
+        raise ValueError(f"variogram up to lag {gamma_u.size - 1} too short (need "
+                         f"{math.ceil(lags[-1]) + 1})")
+    gamma_f = np.interp(lags, np.arange(gamma_u.size, dtype=float), gamma_u)
+    return avar_from_variogram(gamma_f, ms)
