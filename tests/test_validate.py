@@ -72,8 +72,8 @@ def test_shipped_campaigns_validate(capsys: pytest.CaptureFixture[str]) -> None:
     assert err == ""
     assert out.splitlines() == [
         f"ok: {p} ({n} run{'s' * (n != 1)})"
-        for p, n in zip(SHIPPED, [11, 1, 6, 3, 3], strict=True)
-        # baud_sweep, filters, mechanism, odr_sweep, smoke
+        for p, n in zip(SHIPPED, [11, 1, 6, 20, 3, 3], strict=True)
+        # baud_sweep, filters, mechanism, mismatch, odr_sweep, smoke
     ]
 
 
