@@ -11,6 +11,7 @@ docs/analysis/filters.md.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+import benchctl
 from benchctl.analysis import AnalysisSettings, RecordingAnalysis, analyze_samples
 from benchctl.analysis.filters import (
     apply_filter,
@@ -30,7 +32,9 @@ FS = 100.0
 N_TRUE = 200e-6  # g/√Hz
 K_TRUE = 10e-6  # g/√s
 BASE: dict[str, Any] = {"tau_grid": "dense", "tau_per_decade": 8, "fit_terms": ("N", "B", "K")}
-ADIS = Path("/work/shared/realdata/adis16405_smac/adis16405_imu1_accel_g.csv")
+SHARED = Path(os.environ.get("BENCHCTL_SHARED")
+              or Path(benchctl.__file__).resolve().parents[1].parent / "shared")
+ADIS = SHARED / "realdata" / "adis16405_smac" / "adis16405_imu1_accel_g.csv"
 
 
 def _record(hours: float, seed: int) -> np.ndarray:

@@ -23,12 +23,13 @@ from benchctl.report.compute.filters_campaign import campaign_filter_table
 from benchctl.report.compute.outcome import filter_rows
 from benchctl.report.model import RunReport
 from benchctl.report.reduce import reduce_mean_power
+from benchctl.report.render.html.filters import campaign_filters_html, filters_html
 from benchctl.report.render.plots import filters as plots_filters
 from benchctl.report.render.plots.run import MAX_PLOT_POINTS
 from benchctl.report.tools import export
 
-KALMAN = "kalman:q_g2=1e-12,r_g2=1e-06"
-CAMPAIGN_FILTERS = "  filters:\n    - {name: kalman, q_g2: 1.0e-12, r_g2: 1.0e-6}\n"
+KALMAN = "kalman:q_g2=1e-08,r_g2=1e-06"  # T = 10 frames: settles within the 52 s runs
+CAMPAIGN_FILTERS = "  filters:\n    - {name: kalman, q_g2: 1.0e-8, r_g2: 1.0e-6}\n"
 RUN = {"n_frames": 30_000, "odr_hz": 100.0, "baud": 19200}  # 52 s at 576 frames/s
 
 
@@ -42,7 +43,7 @@ def run() -> RunReport:
     fs = 100.0
     x = rng.normal(0, 300e-6 * np.sqrt(fs / 2), 60_000)
     s = AnalysisSettings(fit_min_tau_s=0.1,  # fits over part of the τ axis only
-                         filters=({"name": "kalman", "q_g2": 1e-11, "r_g2": 1e-6},
+                         filters=({"name": "kalman", "q_g2": 1e-8, "r_g2": 1e-6},
                                   {"name": "lms", "order": 4}))
     rec = analyze_samples(x, fs, settings=s)
     return RunReport(path="t.h5", run_id="t", index=0, status="complete",
@@ -69,7 +70,7 @@ def test_adev_overlay_raw_and_each_filter_fits_over_their_range(run, drawn) -> N
     lines = drawn[0][0]["lines"]
     labels = [ln[0] for ln in lines if not ln[0].startswith("_")]
     assert labels[:3] == ["raw (unfiltered)", run.filters[1]["label"], run.filters[2]["label"]]
-    assert run.filters[1]["label"] == "kalman:q_g2=1e-11,r_g2=1e-06"
+    assert run.filters[1]["label"] == "kalman:q_g2=1e-08,r_g2=1e-06"
     raw = run.curves["adev"]
     np.testing.assert_allclose(lines[0][1], raw.columns["tau_s"])
     np.testing.assert_allclose(lines[0][2], raw.columns["adev_g"] * 1e6)
@@ -80,6 +81,11 @@ def test_adev_overlay_raw_and_each_filter_fits_over_their_range(run, drawn) -> N
         assert any(tau.min() >= a["tau_min_s"] * (1 - 1e-9)
                    and tau.max() <= a["tau_max_s"] * (1 + 1e-9) for a in ranges)
     assert all(tau.min() >= 0.1 for _, tau, _, _ in fits)  # not below the fitted range
+    # a filter's fit starts where it has settled (T = 0.1 s: from 5 s on), not before
+    settled = run.filters[1]["settled_tau_s"]
+    assert settled is not None and settled >= 10 * 0.1
+    assert run.curves["fit_ieee952_filter0"].columns["tau_s"].min() >= settled * (1 - 1e-9)
+    assert "fit_ieee952_filter1" not in run.curves  # lms: still adapting, never settled
 
 
 def test_asd_overlay_is_reduced_by_mean_power(run, drawn) -> None:
@@ -119,42 +125,80 @@ def test_response_figure_shows_the_measured_data_unsmoothed(run, drawn) -> None:
 
 
 def test_export_includes_the_filter_curves(run) -> None:
-    assert export.curve_names(run, "adev")[-4:] == [
-        "adev_filter0", "adev_filter1", "fit_ieee952_filter0", "fit_ieee952_filter1"]
+    assert export.curve_names(run, "adev")[-3:] == [  # the lms never settles: no fit
+        "adev_filter0", "adev_filter1", "fit_ieee952_filter0"]
     assert export.curve_names(run, "psd")[-2:] == ["psd_filter0", "psd_filter1"]
 
 
 # --------------------------------------------------------------------------- campaign table
 
 
-def _row(label: str, ratio: float | None, before: bool, after: bool, nd: float) -> tuple:
-    t = {"unit": "µg/√Hz", "supported": after, "value": 1.0, "low": None, "high": None,
-         "upper_bound": None, "ratio": ratio}
-    raw = {"label": "raw", "terms": {"N": {**t, "supported": before, "ratio": None}},
-           "noise_density_ratio": 1.0, "response": None}
-    return raw, {"label": label, "terms": {"N": t}, "noise_density_ratio": nd,
+def _row(label: str, status: str, ratio: tuple[float | None, float | None, float | None],
+         before: bool, after: bool, nd: float, settled: float | None = 100.0) -> tuple:
+    side = {"supported": before, "value": 1.0, "low": 0.9, "high": 1.1, "upper_bound": None}
+    t = {"unit": "µg/√Hz", **side, "supported": after, "before": side, "status": status,
+         "ratio": ratio[0], "ratio_low": ratio[1], "ratio_high": ratio[2], "caveat": None}
+    common = {"causal": True, "delay_s": 0.0, "bandwidth_hz": None, "description": "",
+              "model_adequate": True, "settled": ""}
+    raw = {**common, "label": "raw", "terms": {"N": {**side, "unit": "µg/√Hz"}},
+           "noise_density": 100.0, "noise_density_ratio": 1.0, "settled_tau_s": None,
+           "response": None}
+    return raw, {**common, "label": label, "terms": {"N": t}, "noise_density": 100.0 * nd,
+                 "noise_density_ratio": nd, "settled_tau_s": settled,
                  "response": {"bandwidth_3db_hz": nd * 10, "noise_bandwidth_hz": None,
                               "delay_s": 1.0}}
 
 
-def test_campaign_table_summarises_the_run_rows() -> None:
+def _campaign(cases: list[tuple]) -> list[RunReport]:
     runs = []
-    for i, (ratio, before, after, nd) in enumerate([(0.5, True, True, 0.1), (None, True, False,
-                                                    0.3), (0.8, True, True, 0.2),
-                                                   (0.6, True, True, 0.4)]):
-        raw, row = _row("f", ratio, before, after, nd)
+    for i, case in enumerate(cases):
+        raw, row = _row("f", *case)
         runs.append(RunReport(path="", run_id=f"r{i}", index=i, status="complete",
                               filters=[raw, row]))
+    return runs
+
+
+def test_campaign_table_summarises_the_run_rows() -> None:
+    runs = _campaign([("unchanged", (0.5, 0.3, 1.2), True, True, 0.1),
+                      ("removed (bound)", (None, 0.0, 0.2), True, False, 0.3, None),
+                      ("unchanged", (0.8, 0.6, 1.1), True, True, 0.2),
+                      ("not resolved", (None, None, None), True, False, 0.4),
+                      ("unchanged", (0.6, 0.4, None), True, True, 0.4)])
     runs.append(RunReport(path="", run_id="x", index=9, status="complete"))  # no filters
     (entry,) = campaign_filter_table(runs)
-    assert entry["filter"] == "f" and entry["position"] == 0 and entry["runs"] == 4
-    assert entry["terms"]["N"]["ratio"] == {"median": 0.6, "min": 0.5, "max": 0.8, "n": 3}
-    assert entry["terms"]["N"]["supported_before"] == 4
-    assert entry["terms"]["N"]["supported_after"] == 3
-    assert entry["noise_density_ratio"]["median"] == pytest.approx(0.25)
+    assert entry["filter"] == "f" and entry["position"] == 0 and entry["runs"] == 5
+    n = entry["terms"]["N"]
+    assert n["ratio"] == {"median": 0.6, "min": 0.5, "max": 0.8, "n": 3}
+    assert n["status"] == {"changed": 0, "unchanged": 3, "removed (bound)": 1,
+                           "not resolved": 1}
+    assert n["verdict"] == "mixed"
+    # hull over the decided runs; one unchanged interval is unbounded above
+    assert n["ratio_interval"] == {"low": 0.0, "high": None}
+    assert n["supported_before"] == 5 and n["supported_after"] == 3
+    assert entry["noise_density_ratio"]["median"] == pytest.approx(0.3)
+    assert entry["settled_tau_s"] == {"median": 100.0, "min": 100.0, "max": 100.0, "n": 4}
     assert entry["response"]["bandwidth_3db_hz"]["max"] == pytest.approx(4.0)
     assert entry["response"]["noise_bandwidth_hz"] == {"median": None, "min": None,
                                                       "max": None, "n": 0}
+    same = campaign_filter_table(_campaign([("unchanged", (1.0, 0.8, 1.3), True, True, 0.1),
+                                            ("unchanged", (0.9, 0.7, 1.2), True, True, 0.1)]))
+    t = same[0]["terms"]["N"]
+    assert t["verdict"] == "unchanged"
+    assert t["ratio_interval"] == {"low": 0.7, "high": 1.3}
+    html = campaign_filters_html(same)
+    assert "unchanged; ×0.95 [0.9, 1] (n=2); intervals within [0.7, 1.3]; unchanged 2 of 2" in html
+
+
+def test_run_table_says_before_after_ratio_and_status() -> None:
+    raw, row = _row("f", "unchanged", (1.02, 0.8, 1.3), True, True, 0.1)
+    removed = {**row["terms"]["N"], "supported": False, "value": None, "upper_bound": 0.05,
+               "status": "removed (bound)", "ratio": None, "ratio_low": 0.0,
+               "ratio_high": 0.056, "tau_min_s": 0.01, "tau_max_s": 2.5}
+    gone = {**row, "label": "g", "terms": {"N": removed}, "settled": "fitted over τ ≥ 100 s"}
+    html = filters_html([raw, {**row, "settled": "fitted over τ ≥ 100 s"}, gone])
+    assert "1 [0.9, 1.1] → 1 [0.9, 1.1]; ×1.02 [0.8, 1.3] unchanged" in html
+    assert "1 [0.9, 1.1] → ≤ 0.05; ×≤ 0.056 removed (bound) at τ 0.01–2.5 s" in html
+    assert html.count("<li>") == 2 and "fitted over τ ≥ 100 s" in html
 
 
 # --------------------------------------------------------------------------- the real CLI
@@ -205,6 +249,9 @@ def test_report_json_campaign_table_matches_the_run_rows(reported: Path) -> None
                 assert t["ratio"]["max"] == pytest.approx(max(ratios))
             assert t["supported_before"] == sum(r["terms"][name]["supported"] for r in raws)
             assert t["supported_after"] == sum(r["terms"][name]["supported"] for r in rows)
+            statuses = [r["terms"][name]["status"] for r in rows]
+            assert t["status"] == {s: statuses.count(s) for s in t["status"]}
+            assert t["verdict"] == (statuses[0] if len(set(statuses)) == 1 else "mixed")
     assert counted >= 1  # at least one term supported before and after in both runs
 
 
@@ -240,8 +287,9 @@ def test_analyze_filter_option_adds_a_filter_row(run_file: Path, monkeypatch, ca
     assert [r["label"] for r in doc["filters"]] == ["raw", KALMAN, "lms:order=4"]
     lms = doc["filters"][2]
     assert lms["noise_density_ratio"] < 1.0  # a predictor: some noise removed
-    assert {"adev_filter1", "fit_ieee952_filter1", "step_filter1", "transfer_filter1"} <= set(
-        doc["curves"])
+    assert {"adev_filter1", "step_filter1", "transfer_filter1"} <= set(doc["curves"])
+    # fitted only where it has settled: the 4-tap LMS still adapts over 52 s
+    assert ("fit_ieee952_filter1" in doc["curves"]) == (lms["settled_tau_s"] is not None)
     # --set filters=[] drops the campaign's filters first: --filter then replaces them
     code, out, err = run_cli(["analyze", str(run_file), "--set", "filters=[]", "--filter",
                               "lms:order=4"], monkeypatch, capsys)

@@ -183,7 +183,7 @@ ANALYSIS_ROOMS: dict[str, set[str]] = {
     "rate": {"beat"},
     "comb": {"spectrum", "beat", "rate", "settings"},
     "calibration": {"rate"},
-    "filtered": {"filters", "settings"},
+    "filtered": {"filters", "settings", "fit"},
     "pipeline": {"spectrum", "allan", "fit", "filters", "settings", "beat", "rate", "comb",
                  "filtered"},
     "__init__": {"pipeline", "settings", "spectrum", "allan", "fit", "beat", "rate", "comb"},

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
-from benchctl.analysis._base import DEFAULT_CHUNK, Result, SampleSource, iter_blocks
+from benchctl.analysis._base import DEFAULT_CHUNK, Result, SampleSource, _jsonable, iter_blocks
 
 
 @dataclass(frozen=True)
@@ -39,10 +39,10 @@ class FilteredRecord(Result):
     details: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON types, without the (long) ``samples_g`` array."""
-        out = super().to_dict()
-        out.pop("samples_g", None)
-        return out
+        """JSON types, without the (long) ``samples_g`` array (never converted: a 138 M-sample
+        record as a Python list would take minutes and gigabytes)."""
+        return {f.name: _jsonable(getattr(self, f.name)) for f in fields(self)
+                if f.name != "samples_g"}
 
 
 def float_blocks(

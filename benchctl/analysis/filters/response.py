@@ -20,9 +20,14 @@ that input level*, so pass the record's own N and K (the defaults are an ADXL346
   half a sample before the first stepped sample (the identity's 50 % crossing is at 0).
   ``delay_s`` = Σ (u - s/s∞)/fs over the response (u the unit step, s∞ its final value): the
   group delay at DC, exact for a linear filter ((1-G)/G samples for a one-pole).
-* **Allan deviation**: ``adev_ratio`` = ADEV(output)/ADEV(input) at octave ``tau_s``, and
+* **Allan deviation**: ``adev_ratio`` = ADEV(output)/ADEV(input) at octave ``tau_s``;
   ``tau_unchanged_s`` = the τ from which on the ratio stays within ``ADEV_TOLERANCE`` (2 %)
-  of 1: noise terms fitted from that τ on are those the filter leaves alone.
+  of 1 (noise terms fitted from that τ on are those the filter leaves alone), and
+  ``tau_settled_s`` = the τ from which on it stays within 2 % of its value at the longest τ,
+  ``adev_ratio_settled`` (:func:`settled_from`; at least :data:`SETTLED_POINTS` octaves): the
+  filter's *settling* in the ADEV — from there on the output's ADEV is the input's times a
+  constant, so a power law again. The same as ``tau_unchanged_s`` for a filter that passes DC;
+  None when the ratio has not settled within the synthetic record.
 
 For the Kalman filter ``analytic`` also gives the closed-form steady-state values
 (kalman.steady_response), which the measurement reproduces (tests).
@@ -53,6 +58,8 @@ from benchctl.analysis.filters.spec import (
 
 MAX_POINTS = 2048
 ADEV_TOLERANCE = 0.02
+#: octave τ points at the long end that must agree (within ADEV_TOLERANCE) to call it settled
+SETTLED_POINTS = 3
 
 
 @dataclass(frozen=True)
@@ -85,6 +92,8 @@ class FilterResponse(Result):
     step_delay_s: float | None
     rise_time_s: float | None
     analytic: dict[str, float] | None
+    tau_settled_s: float | None = None
+    adev_ratio_settled: float | None = None
 
 
 def _crossing(t: np.ndarray, s: np.ndarray, level: float) -> float | None:
@@ -192,8 +201,26 @@ def _spectra(xa: np.ndarray, ya: np.ndarray, fs: float, nper: int) -> dict[str, 
     return {"f": f, "gain": gain, "gd": gd, "bw": bw, "ratio": ratio, "enbw": enbw}
 
 
-def _adev(xa: np.ndarray, ya: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray,
-                                                                float | None]:
+def settled_from(tau_s: np.ndarray, ratio: np.ndarray, tolerance: float = ADEV_TOLERANCE,
+                 points: int = SETTLED_POINTS) -> tuple[float | None, float | None]:
+    """(τ in s from which on ``ratio`` (ADEV out/in at ascending ``tau_s``) stays within
+    ``tolerance`` (relative) of its value at the longest τ, that value). (None, value) when
+    fewer than ``points`` τ at the long end agree — still changing at the end of the record;
+    (None, None) without ``points`` finite positive ratios. Non-finite ratios are skipped."""
+    tau, r = np.asarray(tau_s, dtype=float), np.asarray(ratio, dtype=float)
+    ok = np.isfinite(r) & (r > 0) & np.isfinite(tau)
+    tau, r = tau[ok], r[ok]
+    if r.size < points:
+        return None, None
+    ref = float(r[-1])
+    bad = np.flatnonzero(np.abs(r / ref - 1.0) > tolerance)
+    first = int(bad[-1]) + 1 if bad.size else 0
+    if r.size - first < points:
+        return None, ref
+    return float(tau[first]), ref
+
+
+def _adev(xa: np.ndarray, ya: np.ndarray, fs: float) -> dict[str, Any]:
     ax = allan(xa, fs, grid="octave")
     ay = allan(ya, fs, grid="octave")
     ratio = ay.adev_g / ax.adev_g
@@ -204,7 +231,9 @@ def _adev(xa: np.ndarray, ya: np.ndarray, fs: float) -> tuple[np.ndarray, np.nda
         tau_ok = float(ax.tau_s[int(bad[-1]) + 1])
     else:
         tau_ok = None
-    return ax.tau_s, ratio, tau_ok
+    settled, final = settled_from(ax.tau_s, ratio)
+    return {"tau": ax.tau_s, "ratio": ratio, "unchanged": tau_ok, "settled": settled,
+            "final": final}
 
 
 def filter_response(
@@ -252,7 +281,7 @@ def filter_response(
     xa, ya = x[skip:], y0.samples_g[skip:]
     nper = int(min(max(_pow2(64.0 * st["scale_t"] * fs), 4096), max(xa.size // 8, 16)))
     sp = _spectra(xa, ya, fs, nper)
-    tau, adev_ratio, tau_ok = _adev(xa, ya, fs)
+    ad = _adev(xa, ya, fs)
     lti = isinstance(model, KalmanSpec) or y0.identity
     method = ("measured: Welch cross-spectrum, differential step response and ADEV ratio on "
               f"{n_samples} synthetic samples (white {n_g_rthz:.3g} g/√Hz + random walk "
@@ -265,7 +294,8 @@ def filter_response(
         method=method, n_samples=n_samples, input_white_g_rthz=n_g_rthz,
         input_random_walk_g_rts=k_g_rts, step_g=amp, freq_hz=ft, gain=gt, asd_ratio=at,
         group_delay_s=dt, bandwidth_3db_hz=sp["bw"], noise_bandwidth_hz=sp["enbw"],
-        delay_s=st["delay"], tau_s=tau, adev_ratio=adev_ratio, tau_unchanged_s=tau_ok,
-        step_t_s=st["t"], step_response=st["s"], step_delay_s=st["t50"],
-        rise_time_s=st["rise"], analytic=analytic,
+        delay_s=st["delay"], tau_s=ad["tau"], adev_ratio=ad["ratio"],
+        tau_unchanged_s=ad["unchanged"], step_t_s=st["t"], step_response=st["s"],
+        step_delay_s=st["t50"], rise_time_s=st["rise"], analytic=analytic,
+        tau_settled_s=ad["settled"], adev_ratio_settled=ad["final"],
     )

@@ -210,34 +210,49 @@ def _terms(fit: Any) -> dict[str, dict[str, Any]]:
 
 def filter_rows(rec: Any) -> list[dict[str, Any]]:
     """Before/after rows of the noise-reduction filters of a ``RecordingAnalysis`` (empty
-    without filters): the unfiltered record first (label ``raw``), then one row per filter
-    with its delay (s), bandwidth (Hz), noise density (µg/√Hz) and ratio, every IEEE 952
-    term (µg units) with its 1σ interval or upper bound and the ratio filtered/raw of
-    supported values, and ``response``: its measured delay and bandwidth
-    (:func:`response_summary`)."""
+    without filters): the unfiltered record first (label ``raw``, its own fit's terms), then
+    one row per filter with its delay (s), bandwidth (Hz), noise density (µg/√Hz) and ratio,
+    ``settled_tau_s`` (s; the filtered record is fitted from there on, None: nowhere) and
+    ``settled`` (how that τ was found), ``model_adequate`` of that fit, every IEEE 952 term
+    of the raw fit compared (:class:`benchctl.analysis.filters.change.TermChange`: the after
+    side's ``supported``/``value``/``low``/``high``/``upper_bound``/``tau_min_s``/
+    ``tau_max_s``/``source`` at the top level as in the raw row, ``before`` the side it is
+    compared with, both in µg units; ``ratio`` after/before with its interval ``ratio_low`` …
+    ``ratio_high`` (None: unknown or unbounded), ``status`` changed / unchanged / removed
+    (bound) / not resolved, ``caveat``; docs/analysis/filters.md), and ``response``: its
+    measured delay and bandwidth (:func:`response_summary`)."""
     if not rec.filtered:
         return []
-    raw_terms = _terms(rec.fit)
+
+    def ug(v: float | None) -> float | None:
+        return None if v is None else v * UG
+
+    def side(sd: Any) -> dict[str, Any]:  # one side of a comparison (µg units, τ in s)
+        return {"supported": sd.supported, "value": ug(sd.value), "low": ug(sd.low),
+                "high": ug(sd.high), "upper_bound": ug(sd.upper_bound),
+                "tau_min_s": sd.tau_min_s, "tau_max_s": sd.tau_max_s, "source": sd.source}
+
+    def change(c: Any) -> dict[str, Any]:  # the after side at the top level, as raw terms
+        return {"unit": IEEE_TERMS[c.name][1], **side(c.after), "before": side(c.before),
+                "ratio": c.ratio, "ratio_low": c.ratio_low, "ratio_high": c.ratio_high,
+                "status": c.status, "caveat": c.caveat}
+
     rows = [{"label": "raw", "causal": True, "delay_s": 0.0, "bandwidth_hz": None,
              "description": "the analysed record, unfiltered",
              "noise_density": rec.noise_density_ug_rthz, "noise_density_ratio": 1.0,
-             "model_adequate": getattr(rec.fit, "model_adequate", None), "terms": raw_terms,
-             "response": None}]
+             "model_adequate": getattr(rec.fit, "model_adequate", None),
+             "settled_tau_s": None, "settled": "", "terms": _terms(rec.fit), "response": None}]
     for fa in rec.filtered:
-        a = fa.analysis
-        terms = _terms(a.fit)
-        for name, t in terms.items():
-            r = raw_terms.get(name, {})
-            both = t["supported"] and r.get("supported") and t["value"] and r.get("value")
-            t["ratio"] = t["value"] / r["value"] if both else None
-        f = fa.filter
+        a, f = fa.analysis, fa.filter
         rows.append({
             "label": fa.label, "causal": f.get("causal"), "delay_s": f.get("delay_s"),
             "bandwidth_hz": f.get("bandwidth_hz"), "description": f.get("description", ""),
             "noise_density": a.noise_density_ug_rthz,
             "noise_density_ratio": (a.noise_density_ug_rthz / rec.noise_density_ug_rthz
                                     if rec.noise_density_ug_rthz else None),
-            "model_adequate": getattr(a.fit, "model_adequate", None), "terms": terms,
+            "model_adequate": getattr(a.fit, "model_adequate", None),
+            "settled_tau_s": fa.settled_tau_s, "settled": fa.settled,
+            "terms": {c.name: change(c) for c in fa.changes},
             "response": response_summary(fa.response),
         })
     return rows
@@ -245,7 +260,8 @@ def filter_rows(rec: Any) -> list[dict[str, Any]]:
 
 #: scalars of a :class:`benchctl.analysis.filters.FilterResponse` kept in the report
 RESPONSE_SCALARS = ("bandwidth_3db_hz", "noise_bandwidth_hz", "delay_s", "step_delay_s",
-                    "rise_time_s", "tau_unchanged_s", "lti", "causal", "rate_hz",
+                    "rise_time_s", "tau_unchanged_s", "tau_settled_s", "adev_ratio_settled",
+                    "lti", "causal", "rate_hz",
                     "input_white_g_rthz", "input_random_walk_g_rts", "step_g", "n_samples",
                     "method")
 

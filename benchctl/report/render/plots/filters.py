@@ -2,7 +2,8 @@
 
 * ``filter-adev``: the Allan deviation of the analysed record (raw, unfiltered) and of each
   filter's output, with their confidence intervals; each IEEE 952 fit is drawn only over the τ
-  range it was fitted on.
+  range it was fitted on — a filter's from the τ where it has settled (``settled_tau_s`` of
+  its row in ``RunReport.filters``, marked by a dotted vertical line in its colour).
 * ``filter-asd``: the ASD of the raw record and of each filter's output on log axes, reduced to
   log bins by mean power (:mod:`benchctl.report.reduce`: levels and slopes are kept).
 * ``filter-response-<i>``: filter ``i``'s measured step response, gain |H(f)| with the noise
@@ -42,6 +43,15 @@ def _label(run: RunReport, i: int) -> str:
     return str(run.curves[f"adev_filter{i}"].attrs.get("filter", f"filter {i}"))
 
 
+def settled_tau(run: RunReport, i: int) -> float | None:
+    """The τ (s) filter ``i``'s output is fitted from (its row's ``settled_tau_s``)."""
+    rows = run.filters[1:]
+    if i >= len(rows):
+        return None
+    v = rows[i].get("settled_tau_s")
+    return None if v is None else float(v)
+
+
 def _adev_line(ax, run: RunReport, suffix: str, label: str, color: str) -> None:
     """One ADEV (µg) with its CI band and its IEEE 952 fit over its fit range only."""
     cols = _cols(run, f"adev{suffix}", "tau_s", "adev_g", "ci_low_g", "ci_high_g")
@@ -69,8 +79,13 @@ def filter_adev_svg(run: RunReport) -> str | None:
         _adev_line(ax, run, "", RAW_LABEL, "C0")
         for k, i in enumerate(idx):
             _adev_line(ax, run, f"_filter{i}", _label(run, i), f"C{(k + 1) % 10}")
+            settled = settled_tau(run, i)
+            if settled is not None:
+                ax.axvline(settled, color=f"C{(k + 1) % 10}", lw=0.7, ls=":")
         ax.plot([], [], "--", color="0.3", lw=0.9,
                 label="IEEE 952 fit, drawn over its fit τ range only")
+        ax.plot([], [], ":", color="0.3", lw=0.7,
+                label="filter settled: its terms are fitted from here on")
         ax.fill_between([], [], [], color="0.3", alpha=0.15, lw=0, label="confidence interval")
         ax.set_xlabel("τ [s]")
         ax.set_ylabel("σ(τ) [µg]")

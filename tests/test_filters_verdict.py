@@ -1,0 +1,151 @@
+"""Terms after a filter: fitted only where the filter has settled, compared over the same τ,
+called changed only when the ratio's interval excludes 1 (issue 19, finding 3).
+
+Monte Carlo on our own numpy generator (white N + random walk K at 10 Hz, not benchctl.sim)
+and the shared ADIS16405 recording (../shared/realdata, skipped only when absent)."""
+
+from __future__ import annotations
+
+import math
+import os
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import benchctl
+from benchctl.analysis import AnalysisSettings, analyze_samples
+from benchctl.report.compute.filters_campaign import campaign_filter_table
+from benchctl.report.compute.outcome import filter_rows
+from benchctl.report.model import RunReport
+from benchctl.report.render.html.filters import campaign_filters_html, filters_html
+
+FS = 10.0
+N_TRUE = 200e-6  # g/√Hz
+K_TRUE = 10e-6  # g/√s
+N_SAMPLES = 1 << 16  # 1.8 h: the random walk dominates from ≈ 35 s, the filter settles ≈ 100 s
+RECORDS = 200
+#: a linear one-pole low-pass: q = K²/fs·4, r = N²·fs → T = √(r/q)/fs = 10 s, −3 dB ≈ 0.016 Hz
+LOW_PASS = {"name": "kalman", "q_g2": 4e-11, "r_g2": 4e-7}
+SHARED = Path(os.environ.get("BENCHCTL_SHARED")
+              or Path(benchctl.__file__).resolve().parents[1].parent / "shared")
+ADIS = SHARED / "realdata" / "adis16405_smac" / "adis16405_imu1_accel_g.csv"
+
+
+def _records(count: int, seed: int) -> np.ndarray:
+    """``count`` records of white noise N plus an acceleration random walk K (g)."""
+    rng = np.random.default_rng(seed)
+    white = N_TRUE * math.sqrt(FS) * rng.standard_normal((count, N_SAMPLES))
+    walk = np.cumsum(K_TRUE / math.sqrt(FS) * rng.standard_normal((count, N_SAMPLES)), axis=1)
+    return white + walk
+
+
+def _rows(x: np.ndarray, *filters: Any) -> list[dict[str, Any]]:
+    return filter_rows(analyze_samples(x, FS, settings=AnalysisSettings(filters=filters)))
+
+
+@pytest.fixture(scope="module")
+def low_pass_rows() -> list[dict[str, Any]]:
+    """The low-pass filter's row of each of :data:`RECORDS` records (in batches of 50)."""
+    out = []
+    for b in range(RECORDS // 50):
+        for x in _records(50, seed=1900 + b):
+            out.append(_rows(x, LOW_PASS)[1])
+    return out
+
+
+@pytest.mark.slow
+def test_a_linear_low_pass_rarely_changes_a_term(low_pass_rows) -> None:
+    """≤ 5 % "changed K" (binomial standard error at 5 % with 200 records: 1.5 %); every
+    other term too. The filter passes DC: above its settling nothing can change."""
+    counts = {n: Counter(r["terms"][n]["status"] for r in low_pass_rows)
+              for n in low_pass_rows[0]["terms"]}
+    print({n: dict(c) for n, c in counts.items()})
+    for name, c in counts.items():
+        assert c["changed"] <= 0.05 * RECORDS, (name, c)
+    assert counts["N"]["removed (bound)"] == RECORDS  # white noise: hidden below settling
+    # the null is decided, not only "not resolved": K is measured unchanged in most records
+    assert counts["K"]["unchanged"] >= 0.7 * RECORDS, counts["K"]
+    assert all(r["settled_tau_s"] is not None and r["settled_tau_s"] >= 5 * 10.0
+               for r in low_pass_rows)  # ≥ 5 time constants (T = 10 s)
+
+
+@pytest.mark.slow
+def test_the_ratio_interval_is_conservative(low_pass_rows) -> None:
+    """Interval arithmetic ignores the two fits' (positive) correlation: where the two fits
+    are comparable (same terms, both adequate) the point ratios of K spread far less than the
+    intervals are wide, and every interval of an unchanged K holds 1."""
+    k = [r["terms"]["K"] for r in low_pass_rows if r["terms"]["K"]["status"] == "unchanged"]
+    assert all(t["ratio_low"] <= 1.0 <= t["ratio_high"] for t in k)
+    same = [t for t in k if t["caveat"] is None]
+    ratio = np.array([t["ratio"] for t in same])
+    half = np.array([(t["ratio_high"] - t["ratio_low"]) / 2 for t in same])
+    p16, p50, p84 = np.percentile(ratio, [16, 50, 84])
+    print(f"K after/before, {ratio.size} comparable records: median {p50:.4f}, 16–84 % "
+          f"{p16:.4f}–{p84:.4f}, max |r - 1| {np.max(np.abs(ratio - 1)):.4f}; median interval "
+          f"half-width {np.median(half):.3f}")
+    assert ratio.size >= 0.6 * RECORDS
+    assert abs(p50 - 1.0) < 0.02  # the filter leaves K alone
+    assert np.median(half) > 10 * (p84 - p16) / 2
+    assert np.max(np.abs(ratio - 1.0)) < np.min(half)
+
+
+@pytest.mark.slow
+def test_a_filter_that_removes_the_random_walk_is_caught() -> None:
+    """Thresholding every wavelet level also zeroes the random walk's coarse details (K
+    ×0.53, docs/analysis/filters.md): it never settles, and K is reported removed (bound)."""
+    rows = [_rows(x, {"name": "wavelet", "level": None})[1] for x in _records(6, seed=77)]
+    status = Counter(r["terms"]["K"]["status"] for r in rows)
+    print(dict(status))
+    assert status["removed (bound)"] >= 5
+    assert all(r["terms"]["K"]["ratio_high"] is None or r["terms"]["K"]["ratio_high"] < 1.0
+               for r in rows if r["terms"]["K"]["status"] == "removed (bound)")
+
+
+@pytest.fixture(scope="module")
+def adis() -> np.ndarray:
+    if not ADIS.is_file():
+        pytest.skip(f"real recording not available: {ADIS}")
+    return np.loadtxt(ADIS, delimiter=",", skiprows=1)
+
+
+@pytest.mark.slow
+def test_adis16405_kalman_from_fit_leaves_k_unchanged(adis: np.ndarray) -> None:
+    """Finding 3: on main the table said K ×1.57 / ×1.67 / ×1.64 (x/y/z) and wavelet R
+    4.2 µg/s "supported" where the raw record bounds R ≤ 1.5 µg/s; the filtered/raw ADEV is
+    0.98–1.00 above 164 s, so nothing above the settling may change."""
+    runs = []
+    for k, axis in enumerate("xyz"):
+        settings = AnalysisSettings(filters=({"name": "kalman", "from_fit": True},
+                                             {"name": "wavelet"}))
+        rows = filter_rows(analyze_samples(adis[:, k], 100.0, settings=settings))
+        runs.append(RunReport(path="", run_id=axis, index=k, status="complete", filters=rows))
+        kal, wav = rows[1], rows[2]
+        print(axis, {n: (t["status"], t["ratio"], t["ratio_low"], t["ratio_high"])
+                     for n, t in kal["terms"].items()})
+        K = kal["terms"]["K"]
+        assert K.get("status") in ("unchanged", "not resolved"), (axis, K)
+        assert kal["settled_tau_s"] is not None and kal["settled_tau_s"] >= 160.0
+        if axis in "xz":  # K resolved over τ ≥ 164 / 328 s in both records
+            assert K["status"] == "unchanged"
+            b = K["before"]
+            assert b["low"] <= K["value"] <= b["high"]
+            assert K["ratio"] == pytest.approx(1.0, abs=0.02)
+            assert K["ratio_low"] < 1.0 < K["ratio_high"]
+        else:  # y: flat ADEV 164–1311 s, neither record resolves K there
+            assert not K["supported"] and not K["before"]["supported"]
+        assert kal["terms"]["N"]["status"] == "removed (bound)"
+        for row in (kal, wav):
+            assert all(t["status"] != "changed" for t in row["terms"].values()), row["label"]
+        R = wav["terms"]["R"]
+        assert not (R["supported"] and not R["before"]["supported"])
+    table = campaign_filter_table(runs)
+    k_entry = table[0]["terms"]["K"]
+    assert k_entry["status"] == {"changed": 0, "unchanged": 2, "removed (bound)": 0,
+                                 "not resolved": 1}
+    hull = k_entry["ratio_interval"]
+    assert hull["low"] < 1.0 < hull["high"]
+    page = campaign_filters_html(table) + filters_html(runs[0].filters)
+    assert "unchanged" in page and "removed (bound)" in page and "×1.57" not in page
