@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from benchctl.analysis.allan.deviation import allan
-from benchctl.analysis.filtered import term_bound, term_homes
+from benchctl.analysis.filtered import scaled_change, term_bound, term_homes
 from benchctl.analysis.filters.change import (
     CHANGED,
     NOT_RESOLVED,
@@ -126,3 +126,25 @@ def test_term_homes_split_at_the_crossover() -> None:
                             terms={"N": term(n), "B": term(1e-6), "K": term(k)})
     b_lo, b_hi = term_homes(small, tau)["B"]  # never the largest: the τ of its largest share
     assert b_lo == b_hi and 16.0 <= b_lo <= 64.0
+
+
+def test_scaled_change_carries_the_raw_term_through_the_adev_ratio() -> None:
+    """A term the settled fits cannot resolve: after = ρ × the raw term, ρ the geometric mean
+    of the filtered/raw ADEV over the term's τ at or above the settled τ."""
+    tau = 2.0 ** np.arange(10)
+    raw = SimpleNamespace(tau_s=tau, adev_g=np.full(tau.size, 2.0))
+    ratio = np.where(tau < 64, 0.3, np.where(tau < 256, 0.98, 1.0))
+    filt = SimpleNamespace(tau_s=tau, adev_g=2.0 * ratio)
+    own = _value(10.0, 8.0, 12.0)
+    c = scaled_change(raw, filt, "K", "g/√s", own, (32.0, 512.0), 64.0)
+    rho = math.exp(np.mean(np.log([0.98, 0.98, 1.0, 1.0])))  # τ 64, 128, 256, 512 only
+    assert c.ratio == pytest.approx(rho)
+    assert (c.after.tau_min_s, c.after.tau_max_s) == (64.0, 512.0)
+    assert c.after.value == pytest.approx(10.0 * rho) and c.after.low == pytest.approx(8 * rho)
+    assert c.ratio_low == pytest.approx(rho * 8 / 12) and c.ratio_high == pytest.approx(rho * 1.5)
+    assert c.status == UNCHANGED and c.before is own
+    halved = scaled_change(raw, SimpleNamespace(tau_s=tau, adev_g=np.ones(tau.size)), "K",
+                           "g/√s", own, (32.0, 512.0), 64.0)
+    assert halved.status == CHANGED and halved.ratio_high == pytest.approx(0.5 * 1.5)
+    assert scaled_change(raw, filt, "K", "g/√s", own, (32.0, 40.0), 64.0) is None  # no τ
+    assert scaled_change(raw, filt, "K", "g/√s", _bound(3.0), (32.0, 512.0), 64.0) is None

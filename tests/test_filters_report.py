@@ -297,6 +297,9 @@ def test_analyze_filter_option_adds_a_filter_row(run_file: Path, monkeypatch, ca
     lines = [ln for ln in out.splitlines() if ln.startswith("filter ")]
     assert len(lines) == 1 and lines[0].startswith("filter lms:order=4: noise_density = ")
     assert "−3 dB" in lines[0]
+    for name, t in lms["terms"].items():  # each term as in the table: before → after, status
+        assert f"{name} [{t['unit']}] " in lines[0] and t["status"] in lines[0]
+    assert "→" in lines[0]
 
 
 def test_analyze_csv_takes_filter_too(tmp_path: Path, monkeypatch, capsys) -> None:

@@ -58,16 +58,18 @@ def low_pass_rows() -> list[dict[str, Any]]:
 
 @pytest.mark.slow
 def test_a_linear_low_pass_rarely_changes_a_term(low_pass_rows) -> None:
-    """≤ 5 % "changed K" (binomial standard error at 5 % with 200 records: 1.5 %); every
-    other term too. The filter passes DC: above its settling nothing can change."""
+    """≤ 5 % "changed K" (binomial standard error at 5 % with 200 records: 1.5 %; measured
+    0 of 200, 95 % upper limit 1.5 %); every other term too. The filter passes DC: above its
+    settling nothing can change."""
     counts = {n: Counter(r["terms"][n]["status"] for r in low_pass_rows)
               for n in low_pass_rows[0]["terms"]}
     print({n: dict(c) for n, c in counts.items()})
     for name, c in counts.items():
         assert c["changed"] <= 0.05 * RECORDS, (name, c)
     assert counts["N"]["removed (bound)"] == RECORDS  # white noise: hidden below settling
-    # the null is decided, not only "not resolved": K is measured unchanged in most records
-    assert counts["K"]["unchanged"] >= 0.7 * RECORDS, counts["K"]
+    # the null is decided, not only "not resolved": K is measured unchanged (200 of 200 on
+    # seeds 1900–1903; the few long-τ points leave it to the ADEV ratio in ≈ 20 %)
+    assert counts["K"]["unchanged"] >= 0.9 * RECORDS, counts["K"]
     assert all(r["settled_tau_s"] is not None and r["settled_tau_s"] >= 5 * 10.0
                for r in low_pass_rows)  # ≥ 5 time constants (T = 10 s)
 
@@ -113,39 +115,39 @@ def adis() -> np.ndarray:
 
 @pytest.mark.slow
 def test_adis16405_kalman_from_fit_leaves_k_unchanged(adis: np.ndarray) -> None:
-    """Finding 3: on main the table said K ×1.57 / ×1.67 / ×1.64 (x/y/z) and wavelet R
-    4.2 µg/s "supported" where the raw record bounds R ≤ 1.5 µg/s; the filtered/raw ADEV is
-    0.98–1.00 above 164 s, so nothing above the settling may change."""
+    """Finding 3: on main the table said K ×1.57 / ×1.67 / ×1.64 (x/y/z) and the wavelet made
+    R 4.2 µg/s "supported" where the raw record bounds R ≤ 1.5 µg/s; the filtered/raw ADEV is
+    0.98–1.00 from 164 s on, so nothing above the settling may change. On y the few points
+    above 164 s resolve K in neither fit: K is compared through the ADEV ratio there."""
     runs = []
     for k, axis in enumerate("xyz"):
         settings = AnalysisSettings(filters=({"name": "kalman", "from_fit": True},
                                              {"name": "wavelet"}))
         rows = filter_rows(analyze_samples(adis[:, k], 100.0, settings=settings))
         runs.append(RunReport(path="", run_id=axis, index=k, status="complete", filters=rows))
-        kal, wav = rows[1], rows[2]
-        print(axis, {n: (t["status"], t["ratio"], t["ratio_low"], t["ratio_high"])
+        raw, kal, wav = rows
+        print(axis, {n: (t.get("status"), t["ratio"], t.get("ratio_low"), t.get("ratio_high"))
                      for n, t in kal["terms"].items()})
         K = kal["terms"]["K"]
-        assert K.get("status") in ("unchanged", "not resolved"), (axis, K)
+        # fields main has too: the filter leaves K alone, the wavelet creates no R
+        assert K["supported"] and K["ratio"] == pytest.approx(1.0, abs=0.02), (axis, K)
+        R = wav["terms"]["R"]
+        assert not (R["supported"] and not raw["terms"]["R"]["supported"]), (axis, R)
+        # and the verdict says so, with an interval holding 1
+        assert K["status"] == "unchanged", (axis, K)
+        assert K["ratio_low"] < 1.0 < K["ratio_high"]
+        assert K["before"]["supported"] and K["low"] <= K["value"] <= K["high"]
         assert kal["settled_tau_s"] is not None and kal["settled_tau_s"] >= 160.0
-        if axis in "xz":  # K resolved over τ ≥ 164 / 328 s in both records
-            assert K["status"] == "unchanged"
-            b = K["before"]
-            assert b["low"] <= K["value"] <= b["high"]
-            assert K["ratio"] == pytest.approx(1.0, abs=0.02)
-            assert K["ratio_low"] < 1.0 < K["ratio_high"]
-        else:  # y: flat ADEV 164–1311 s, neither record resolves K there
-            assert not K["supported"] and not K["before"]["supported"]
         assert kal["terms"]["N"]["status"] == "removed (bound)"
         for row in (kal, wav):
             assert all(t["status"] != "changed" for t in row["terms"].values()), row["label"]
-        R = wav["terms"]["R"]
         assert not (R["supported"] and not R["before"]["supported"])
     table = campaign_filter_table(runs)
     k_entry = table[0]["terms"]["K"]
-    assert k_entry["status"] == {"changed": 0, "unchanged": 2, "removed (bound)": 0,
-                                 "not resolved": 1}
+    assert k_entry["verdict"] == "unchanged"
+    assert k_entry["status"] == {"changed": 0, "unchanged": 3, "removed (bound)": 0,
+                                 "not resolved": 0}
     hull = k_entry["ratio_interval"]
     assert hull["low"] < 1.0 < hull["high"]
-    page = campaign_filters_html(table) + filters_html(runs[0].filters)
-    assert "unchanged" in page and "removed (bound)" in page and "×1.57" not in page
+    page = campaign_filters_html(table) + filters_html(runs[1].filters)
+    assert "unchanged" in page and "removed (bound)" in page and "×1.67" not in page

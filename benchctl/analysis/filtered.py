@@ -48,7 +48,14 @@ from benchctl.analysis.filters import (
     needs_noise_terms,
     noise_terms_from_fit,
 )
-from benchctl.analysis.filters.change import TermChange, bound_side, compare, side
+from benchctl.analysis.filters.change import (
+    NOT_RESOLVED,
+    Side,
+    TermChange,
+    bound_side,
+    compare,
+    side,
+)
 from benchctl.analysis.filters.response import ADEV_TOLERANCE, settled_from
 from benchctl.analysis.fit.ieee952 import fit_bench_poly, fit_ieee952
 from benchctl.analysis.fit.model import ENVELOPE_RISK, SYSTEMATIC_FLOOR, term_basis
@@ -179,7 +186,9 @@ def term_changes(rec: Any, after: Any, reference: Any,
     filter left of it there). Every other term is compared over τ ≥ ``tau_s`` on both sides
     (a term one fit range resolves and another does not is no change the filter made): before
     = the reference's term, after = the filtered fit's, bounded when not supported by the
-    smaller of its bound and :func:`term_bound` over those τ."""
+    smaller of its bound and :func:`term_bound` over those τ. When that leaves a term the raw
+    fit supports *not resolved* (the few long-τ points support neither side), it is compared
+    through the ADEV ratio over its τ instead (:func:`scaled_change`)."""
     raw = rec.fit
     if raw is None:
         return ()
@@ -190,20 +199,53 @@ def term_changes(rec: Any, after: Any, reference: Any,
     for name, raw_t in raw.terms.items():
         home = homes.get(name)
         own = side(raw_t, raw.tau_min_s, raw.tau_max_s, "raw fit")
-        if fit is not None and tau_s is not None and name in fit.terms and (
-                home is None or home[1] >= tau_s * (1 - 1e-12)):
+        above = tau_s is not None and (home is None or home[1] >= tau_s * (1 - 1e-12))
+        change = None
+        if fit is not None and above and name in fit.terms:
             b = side(reference.terms[name], reference.tau_min_s, reference.tau_max_s,
                      "raw fit over the settled τ")
             env = term_bound(after.allan, name, tau_s, fit.tau_max_s)
             a = side(fit.terms[name], fit.tau_min_s, fit.tau_max_s,
                      "filtered fit over the settled τ", bound=env)
-            out.append(compare(name, raw_t.unit, b, a, caveat))
-        else:
+            change = compare(name, raw_t.unit, b, a, caveat)
+        if above and home is not None and (change is None or change.status == NOT_RESOLVED):
+            change = (scaled_change(rec.allan, after.allan, name, raw_t.unit, own, home, tau_s)
+                      or change)
+        if change is None:
             lo, hi = home if home is not None else (raw.tau_min_s, raw.tau_max_s)
             a = bound_side(term_bound(after.allan, name, lo, hi), lo, hi,
                            "filtered ADEV where the raw fit shows the term")
-            out.append(compare(name, raw_t.unit, own, a))
+            change = compare(name, raw_t.unit, own, a)
+        out.append(change)
     return tuple(out)
+
+
+def scaled_change(raw_allan: Any, filtered_allan: Any, name: str, unit: str, own: Side,
+                  home: tuple[float, float], tau_s: float) -> TermChange | None:
+    """Term ``name`` (``unit``) that the raw fit supports (``own``) and shows over ``home``
+    (s) reaching τ ≥ ``tau_s``, where the fits over the settled τ do not resolve it, compared
+    through the ADEV: there the filtered ADEV is the raw one times a constant ρ (settled), so
+    after = ρ × the raw term, ρ the geometric mean of the filtered/raw ADEV over the home's
+    τ ≥ ``tau_s``, and the after side's 1σ interval the raw one's times ρ — the ratio's
+    interval is then ρ·low/high … ρ·high/low, as wide as for two independent estimates with
+    the raw term's precision. None without such τ points or without a supported raw term."""
+    lo, hi = max(home[0], tau_s), home[1]
+    sel = (raw_allan.tau_s >= lo * (1 - 1e-12)) & (raw_allan.tau_s <= hi * (1 + 1e-12))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = filtered_allan.adev_g[sel] / raw_allan.adev_g[sel]
+    r = r[np.isfinite(r) & (r > 0)]
+    if not own.supported or r.size == 0 or own.value is None:
+        return None
+    rho = float(np.exp(np.mean(np.log(r))))
+
+    def scaled(v: float | None) -> float | None:
+        return None if v is None else rho * v
+
+    a = Side(supported=True, value=scaled(own.value), low=scaled(own.low),
+             high=scaled(own.high), upper_bound=None, tau_min_s=lo, tau_max_s=hi,
+             source=f"raw fit × the filtered/raw ADEV ratio {rho:.4g} over τ {lo:.4g}–"
+                    f"{hi:.4g} s (the fits over the settled τ do not resolve the term)")
+    return compare(name, unit, own, a)
 
 
 def comparability(reference: Any, fit: Any) -> str | None:
@@ -238,8 +280,9 @@ def analyse_filters(
     analyse: Callable[[Any, AnalysisSettings, float | None], Any],
 ) -> tuple[FilteredAnalysis, ...]:
     """Every filter of ``settings.filters`` applied to ``source`` (scale and rate of ``rec``,
-    a ``RecordingAnalysis``) and analysed by ``analyse(samples_g, settings, fit_min_tau_s)``,
-    its fits over the settled τ only, and its terms compared with the raw record's."""
+    a ``RecordingAnalysis``) and analysed by ``analyse(samples_g, settings, fit_min_tau_s)``
+    (called with ``fit_min_tau_s`` = ∞, i.e. without fits: they are made over the settled τ
+    only, :func:`refit`), and its terms compared with the raw record's."""
     if not settings.filters:
         return ()
     same = settings.model_copy(update={"filters": (), "density_band_hz": rec.density_band_hz})
@@ -254,15 +297,14 @@ def analyse_filters(
                           noise_terms=terms if needs_noise_terms(spec) else None,
                           chunk=settings.chunk_samples)
         resp = _measure(spec, rec)
-        first = resp.tau_settled_s if resp is not None else None
-        fit_from = max(first, tau_min or 0.0) if first is not None else tau_min
-        analysis = analyse(fr.samples_g, same, fit_from)
+        # no fit yet (no τ is ≥ ∞): it needs the settled τ, found from this analysis' ADEV
+        analysis = analyse(fr.samples_g, same, math.inf)
         label, record = fr.label, fr.to_dict()
         del fr
         tau_s, how = settled_tau(rec.allan, analysis.allan, resp, tau_min)
         if tau_s is None:
             analysis = replace(analysis, fit=None, bench_fit=None, fit_error=how)
-        elif fit_from is None or not math.isclose(tau_s, fit_from):
+        else:
             analysis = refit(analysis, same, tau_s)
         reference = None
         if tau_s is not None and analysis.fit is not None and rec.fit is not None:

@@ -12,6 +12,7 @@ from benchctl.report.compute.campaign_info import campaign_copy_for, load_campai
 from benchctl.report.compute.options import apply_overrides
 from benchctl.report.metrics import METRICS
 from benchctl.report.model import RunReport
+from benchctl.report.render.html.filters import term_text
 from benchctl.report.tables import fmt
 
 
@@ -51,19 +52,15 @@ def print_run(run: RunReport, stream: TextIO) -> None:
 
 def filter_lines(rows: list[dict[str, Any]]) -> list[str]:
     """One line per noise-reduction filter (rows of ``RunReport.filters`` after ``raw``):
-    noise density and each fitted term after the filter (× after/before where both are
-    supported; ``≤`` an upper bound), and its measured −3 dB bandwidth and delay at DC."""
+    noise density, each term before → after with the ratio's interval and its status
+    (:func:`~benchctl.report.render.html.filters.term_text`, as in the html table), and its
+    measured −3 dB bandwidth and delay at DC."""
     out = []
     for r in rows[1:]:
         nd, ratio = r["noise_density"], r["noise_density_ratio"]
         bits = [f"noise_density = {nd:.4g} µg/√Hz"
                 + ("" if ratio is None else f" (×{ratio:.3g})")]
-        for name, t in r["terms"].items():
-            if t["supported"] and t["value"] is not None:
-                x = "" if t.get("ratio") is None else f" (×{t['ratio']:.3g})"
-                bits.append(f"{name} = {t['value']:.4g} {t['unit']}{x}")
-            elif t.get("upper_bound") is not None:
-                bits.append(f"{name} ≤ {t['upper_bound']:.4g} {t['unit']}")
+        bits += [f"{name} [{t['unit']}] {term_text(t)}" for name, t in r["terms"].items()]
         resp = r.get("response") or {}
         if resp.get("bandwidth_3db_hz") is not None:
             bits.append(f"−3 dB {resp['bandwidth_3db_hz']:.3g} Hz")

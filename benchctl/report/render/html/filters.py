@@ -55,10 +55,11 @@ def _range(t: dict[str, Any]) -> str:
     return "" if lo is None or hi is None else f"τ {lo:.3g}–{hi:.3g} s"
 
 
-def _term_text(t: dict[str, Any] | None) -> str:
+def term_text(t: dict[str, Any] | None) -> str:
     """A raw term: its value or bound. A term after a filter: ``before → after; ×ratio
     [interval] status`` (µg units), the τ range of the comparison for a term removed below
-    the settled τ, and a caveat when the fits are not comparable."""
+    the settled τ, and a caveat when the fits are not comparable. Plain text (the html table
+    escapes it; ``benchctl analyze`` prints it)."""
     if not t:
         return "–"
     if "status" not in t:
@@ -103,7 +104,7 @@ def filters_html(rows: list[dict[str, Any]]) -> str:
                      _g(resp.get("noise_bandwidth_hz")), _g(resp.get("tau_unchanged_s")),
                      _g(settled) if k == 0 or settled is not None else "nowhere",
                      f"{nd:.4g}" + ("" if ratio in (None, 1.0) else f" (×{ratio:.3g})"),
-                     *[_term_text(r["terms"].get(n)) for n in names],
+                     *[term_text(r["terms"].get(n)) for n in names],
                      {True: "yes", False: "NO", None: "–"}[r["model_adequate"]],
                      r["description"]])
     notes = "".join(f"<li>{_e(r['label'])}: {_e(r['settled'])}</li>" for r in rows[1:]
