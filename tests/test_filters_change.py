@@ -12,6 +12,7 @@ import pytest
 from benchctl.analysis.allan.deviation import allan
 from benchctl.analysis.filtered import scaled_change, term_bound, term_homes
 from benchctl.analysis.filters.change import (
+    BY_RATIO,
     CHANGED,
     NOT_RESOLVED,
     REMOVED,
@@ -142,7 +143,7 @@ def test_scaled_change_carries_the_raw_term_through_the_adev_ratio() -> None:
     assert (c.after.tau_min_s, c.after.tau_max_s) == (64.0, 512.0)
     assert c.after.value == pytest.approx(10.0 * rho) and c.after.low == pytest.approx(8 * rho)
     assert c.ratio_low == pytest.approx(rho * 8 / 12) and c.ratio_high == pytest.approx(rho * 1.5)
-    assert c.status == UNCHANGED and c.before is own
+    assert c.status == UNCHANGED and c.before is own and c.basis == BY_RATIO
     halved = scaled_change(raw, SimpleNamespace(tau_s=tau, adev_g=np.ones(tau.size)), "K",
                            "g/√s", own, (32.0, 512.0), 64.0)
     assert halved.status == CHANGED and halved.ratio_high == pytest.approx(0.5 * 1.5)

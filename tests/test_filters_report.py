@@ -199,6 +199,10 @@ def test_run_table_says_before_after_ratio_and_status() -> None:
     assert "1 [0.9, 1.1] → 1 [0.9, 1.1]; ×1.02 [0.8, 1.3] unchanged" in html
     assert "1 [0.9, 1.1] → ≤ 0.05; ×≤ 0.056 removed (bound) at τ 0.01–2.5 s" in html
     assert html.count("<li>") == 2 and "fitted over τ ≥ 100 s" in html
+    scaled = {**row["terms"]["N"], "basis": "raw fit × ADEV ratio", "tau_min_s": 164.0,
+              "tau_max_s": 1311.0}
+    html = filters_html([raw, {**row, "terms": {"N": scaled}}])
+    assert "unchanged (after = raw × the filtered/raw ADEV ratio at τ 164–1.31e+03 s)" in html
 
 
 # --------------------------------------------------------------------------- the real CLI

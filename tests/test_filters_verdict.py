@@ -17,6 +17,8 @@ import pytest
 
 import benchctl
 from benchctl.analysis import AnalysisSettings, analyze_samples
+from benchctl.analysis.filtered import refit, term_changes
+from benchctl.analysis.fit.ieee952 import fit_ieee952
 from benchctl.report.compute.filters_campaign import campaign_filter_table
 from benchctl.report.compute.outcome import filter_rows
 from benchctl.report.model import RunReport
@@ -106,42 +108,62 @@ def test_a_filter_that_removes_the_random_walk_is_caught() -> None:
                for r in rows if r["terms"]["K"]["status"] == "removed (bound)")
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize(("gain", "k_changed"), [(0.5, 10), (0.9, 0)])
+def test_the_verdict_has_power_and_a_stated_limit(gain: float, k_changed: int) -> None:
+    """Power: an output ``gain`` × the record changes every term by ``gain``. ×0.5 is called
+    changed for N and K in 10 of 10 records; ×0.9 for N (1σ ≈ 1 % over τ ≥ 1 s) but not
+    for K (1σ ≈ 12 %: interval arithmetic calls a change only beyond ≈ 20–25 %; ×0.8 was
+    called in 8 of 10, docs/analysis/filters.md)."""
+    s = AnalysisSettings()
+    status: dict[str, Counter] = {}
+    for x in _records(10, seed=4242):
+        rec = analyze_samples(x, FS, settings=s)
+        after = refit(analyze_samples(gain * x, FS, settings=s), s, 1.0)
+        ref = fit_ieee952(rec.allan, terms=s.fit_terms, tau_min_s=1.0)
+        for c in term_changes(rec, after, ref, 1.0):
+            status.setdefault(c.name, Counter())[c.status] += 1
+            if c.status == "changed":
+                assert c.ratio == pytest.approx(gain, rel=1e-6)  # the fit is scale-equivariant
+    print(gain, {n: dict(c) for n, c in status.items()})
+    assert status["N"]["changed"] == 10
+    assert status["K"]["changed"] == k_changed
+    assert status["K"]["changed"] + status["K"]["unchanged"] == 10
+
+
 @pytest.fixture(scope="module")
-def adis() -> np.ndarray:
+def adis_rows() -> list[list[dict[str, Any]]]:
+    """report rows (raw, kalman from_fit, wavelet) of the three ADIS16405 axes."""
     if not ADIS.is_file():
         pytest.skip(f"real recording not available: {ADIS}")
-    return np.loadtxt(ADIS, delimiter=",", skiprows=1)
+    data = np.loadtxt(ADIS, delimiter=",", skiprows=1)
+    settings = AnalysisSettings(filters=({"name": "kalman", "from_fit": True},
+                                         {"name": "wavelet"}))
+    return [filter_rows(analyze_samples(data[:, k], 100.0, settings=settings))
+            for k in range(3)]
 
 
 @pytest.mark.slow
-def test_adis16405_kalman_from_fit_leaves_k_unchanged(adis: np.ndarray) -> None:
-    """Finding 3: on main the table said K ×1.57 / ×1.67 / ×1.64 (x/y/z) and the wavelet made
-    R 4.2 µg/s "supported" where the raw record bounds R ≤ 1.5 µg/s; the filtered/raw ADEV is
-    0.98–1.00 from 164 s on, so nothing above the settling may change. On y the few points
-    above 164 s resolve K in neither fit: K is compared through the ADEV ratio there."""
+def test_adis16405_kalman_from_fit_leaves_k_unchanged(adis_rows) -> None:
+    """Finding 3: on main the table said K ×1.57 / ×1.67 / ×1.64 (x/y/z); the filtered/raw
+    ADEV is 0.98–1.00 from 164 s on, so nothing above the settling may change. On y the few
+    points above 164 s resolve K in neither fit: K is compared through the ADEV ratio there."""
     runs = []
-    for k, axis in enumerate("xyz"):
-        settings = AnalysisSettings(filters=({"name": "kalman", "from_fit": True},
-                                             {"name": "wavelet"}))
-        rows = filter_rows(analyze_samples(adis[:, k], 100.0, settings=settings))
+    for k, (axis, rows) in enumerate(zip("xyz", adis_rows, strict=True)):
         runs.append(RunReport(path="", run_id=axis, index=k, status="complete", filters=rows))
-        raw, kal, wav = rows
+        kal = rows[1]
         print(axis, {n: (t.get("status"), t["ratio"], t.get("ratio_low"), t.get("ratio_high"))
                      for n, t in kal["terms"].items()})
         K = kal["terms"]["K"]
-        # fields main has too: the filter leaves K alone, the wavelet creates no R
+        # fields main has too: the filter leaves K alone
         assert K["supported"] and K["ratio"] == pytest.approx(1.0, abs=0.02), (axis, K)
-        R = wav["terms"]["R"]
-        assert not (R["supported"] and not raw["terms"]["R"]["supported"]), (axis, R)
         # and the verdict says so, with an interval holding 1
         assert K["status"] == "unchanged", (axis, K)
         assert K["ratio_low"] < 1.0 < K["ratio_high"]
         assert K["before"]["supported"] and K["low"] <= K["value"] <= K["high"]
         assert kal["settled_tau_s"] is not None and kal["settled_tau_s"] >= 160.0
         assert kal["terms"]["N"]["status"] == "removed (bound)"
-        for row in (kal, wav):
-            assert all(t["status"] != "changed" for t in row["terms"].values()), row["label"]
-        assert not (R["supported"] and not R["before"]["supported"])
+        assert all(t["status"] != "changed" for t in kal["terms"].values())
     table = campaign_filter_table(runs)
     k_entry = table[0]["terms"]["K"]
     assert k_entry["verdict"] == "unchanged"
@@ -151,3 +173,14 @@ def test_adis16405_kalman_from_fit_leaves_k_unchanged(adis: np.ndarray) -> None:
     assert hull["low"] < 1.0 < hull["high"]
     page = campaign_filters_html(table) + filters_html(runs[1].filters)
     assert "unchanged" in page and "removed (bound)" in page and "×1.67" not in page
+
+
+@pytest.mark.slow
+def test_adis16405_wavelet_creates_no_rate_ramp(adis_rows) -> None:
+    """Finding 3: on main the wavelet filter turned x's raw R ≤ 1.5 µg/s into a supported
+    R = 4.2 µg/s (a fit of its low-passed short τ); no term may be changed by it either."""
+    for axis, (raw, _, wav) in zip("xyz", adis_rows, strict=True):
+        R = wav["terms"]["R"]
+        assert not (R["supported"] and not raw["terms"]["R"]["supported"]), (axis, R)
+        assert not (R["supported"] and not R["before"]["supported"]), (axis, R)
+        assert all(t["status"] != "changed" for t in wav["terms"].values()), axis

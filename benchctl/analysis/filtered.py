@@ -49,6 +49,9 @@ from benchctl.analysis.filters import (
     noise_terms_from_fit,
 )
 from benchctl.analysis.filters.change import (
+    BY_BOUND,
+    BY_FITS,
+    BY_RATIO,
     NOT_RESOLVED,
     Side,
     TermChange,
@@ -207,7 +210,7 @@ def term_changes(rec: Any, after: Any, reference: Any,
             env = term_bound(after.allan, name, tau_s, fit.tau_max_s)
             a = side(fit.terms[name], fit.tau_min_s, fit.tau_max_s,
                      "filtered fit over the settled τ", bound=env)
-            change = compare(name, raw_t.unit, b, a, caveat)
+            change = compare(name, raw_t.unit, b, a, caveat, BY_FITS)
         if above and home is not None and (change is None or change.status == NOT_RESOLVED):
             change = (scaled_change(rec.allan, after.allan, name, raw_t.unit, own, home, tau_s)
                       or change)
@@ -215,7 +218,7 @@ def term_changes(rec: Any, after: Any, reference: Any,
             lo, hi = home if home is not None else (raw.tau_min_s, raw.tau_max_s)
             a = bound_side(term_bound(after.allan, name, lo, hi), lo, hi,
                            "filtered ADEV where the raw fit shows the term")
-            change = compare(name, raw_t.unit, own, a)
+            change = compare(name, raw_t.unit, own, a, basis=BY_BOUND)
         out.append(change)
     return tuple(out)
 
@@ -245,7 +248,7 @@ def scaled_change(raw_allan: Any, filtered_allan: Any, name: str, unit: str, own
              high=scaled(own.high), upper_bound=None, tau_min_s=lo, tau_max_s=hi,
              source=f"raw fit × the filtered/raw ADEV ratio {rho:.4g} over τ {lo:.4g}–"
                     f"{hi:.4g} s (the fits over the settled τ do not resolve the term)")
-    return compare(name, unit, own, a)
+    return compare(name, unit, own, a, basis=BY_RATIO)
 
 
 def comparability(reference: Any, fit: Any) -> str | None:

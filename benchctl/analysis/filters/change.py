@@ -44,6 +44,11 @@ UNCHANGED = "unchanged"
 REMOVED = "removed (bound)"
 NOT_RESOLVED = "not resolved"
 STATUSES = (CHANGED, UNCHANGED, REMOVED, NOT_RESOLVED)
+#: how the two sides were obtained (``TermChange.basis``; :mod:`benchctl.analysis.filtered`)
+BY_FITS = "fits over the settled τ"
+BY_RATIO = "raw fit × ADEV ratio"
+BY_BOUND = "bound where the raw fit shows it"
+BASES = (BY_FITS, BY_RATIO, BY_BOUND)
 
 
 @dataclass(frozen=True)
@@ -68,7 +73,7 @@ class TermChange(Result):
     after/before of the values (None unless both are supported), its interval ``ratio_low`` …
     ``ratio_high`` (None: unbounded on that side; see the module docstring) and ``status``
     (one of :data:`STATUSES`); ``caveat``: why the two fits are not comparable (None: they
-    are)."""
+    are); ``basis``: how the sides were obtained (one of :data:`BASES`, "" when not said)."""
 
     name: str
     unit: str
@@ -79,6 +84,7 @@ class TermChange(Result):
     ratio_low: float | None
     ratio_high: float | None
     caveat: str | None = None
+    basis: str = ""
 
 
 def side(term: Any, tau_min_s: float | None, tau_max_s: float | None, source: str,
@@ -133,12 +139,14 @@ def verdict(after: Side, before: Side, low: float | None, high: float | None) ->
 
 
 def compare(name: str, unit: str, before: Side, after: Side,
-            caveat: str | None = None) -> TermChange:
-    """The :class:`TermChange` of term ``name`` (``unit``) from its two sides; with a
-    ``caveat`` (the fits are not comparable) a change is not claimed: ``not resolved``."""
+            caveat: str | None = None, basis: str = "") -> TermChange:
+    """The :class:`TermChange` of term ``name`` (``unit``) from its two sides (obtained as
+    ``basis`` says); with a ``caveat`` (the fits are not comparable) a change is not claimed:
+    ``not resolved``."""
     ratio, low, high = ratio_interval(after, before)
     status = verdict(after, before, low, high)
     if caveat is not None and status in (CHANGED, REMOVED):
         status = NOT_RESOLVED
     return TermChange(name=name, unit=unit, status=status, before=before, after=after,
-                      ratio=ratio, ratio_low=low, ratio_high=high, caveat=caveat)
+                      ratio=ratio, ratio_low=low, ratio_high=high, caveat=caveat,
+                      basis=basis)

@@ -219,7 +219,8 @@ def filter_rows(rec: Any) -> list[dict[str, Any]]:
     ``tau_max_s``/``source`` at the top level as in the raw row, ``before`` the side it is
     compared with, both in µg units; ``ratio`` after/before with its interval ``ratio_low`` …
     ``ratio_high`` (None: unknown or unbounded), ``status`` changed / unchanged / removed
-    (bound) / not resolved, ``caveat``; docs/analysis/filters.md), and ``response``: its
+    (bound) / not resolved, ``caveat``, ``basis`` how the sides were obtained;
+    docs/analysis/filters.md), and ``response``: its
     measured delay and bandwidth (:func:`response_summary`)."""
     if not rec.filtered:
         return []
@@ -235,7 +236,7 @@ def filter_rows(rec: Any) -> list[dict[str, Any]]:
     def change(c: Any) -> dict[str, Any]:  # the after side at the top level, as raw terms
         return {"unit": IEEE_TERMS[c.name][1], **side(c.after), "before": side(c.before),
                 "ratio": c.ratio, "ratio_low": c.ratio_low, "ratio_high": c.ratio_high,
-                "status": c.status, "caveat": c.caveat}
+                "status": c.status, "caveat": c.caveat, "basis": c.basis}
 
     rows = [{"label": "raw", "causal": True, "delay_s": 0.0, "bandwidth_hz": None,
              "description": "the analysed record, unfiltered",

@@ -7,6 +7,8 @@ import html
 from typing import Any
 
 TERMS = ("N", "B", "K", "Q", "R")
+#: ``basis`` of a term compared through the ADEV ratio (benchctl.analysis.filters.change)
+RATIO_BASIS = "raw fit × ADEV ratio"
 
 
 def _e(text: object) -> str:
@@ -58,7 +60,8 @@ def _range(t: dict[str, Any]) -> str:
 def term_text(t: dict[str, Any] | None) -> str:
     """A raw term: its value or bound. A term after a filter: ``before → after; ×ratio
     [interval] status`` (µg units), the τ range of the comparison for a term removed below
-    the settled τ, and a caveat when the fits are not comparable. Plain text (the html table
+    the settled τ or compared through the ADEV ratio, and a caveat when the fits are not
+    comparable. Plain text (the html table
     escapes it; ``benchctl analyze`` prints it)."""
     if not t:
         return "–"
@@ -69,6 +72,8 @@ def term_text(t: dict[str, Any] | None) -> str:
             + (f"{ratio} " if ratio else "") + t["status"])
     if t["status"] == "removed (bound)" and _range(t):
         text += f" at {_range(t)}"
+    if t.get("basis") == RATIO_BASIS and _range(t):
+        text += f" (after = raw × the filtered/raw ADEV ratio at {_range(t)})"
     if t.get("caveat"):
         text += f" ({t['caveat']})"
     return text
