@@ -112,9 +112,9 @@ def test_a_filter_that_removes_the_random_walk_is_caught() -> None:
 @pytest.mark.parametrize(("gain", "k_changed"), [(0.5, 10), (0.9, 0)])
 def test_the_verdict_has_power_and_a_stated_limit(gain: float, k_changed: int) -> None:
     """Power: an output ``gain`` × the record changes every term by ``gain``. ×0.5 is called
-    changed for N and K in 10 of 10 records; ×0.9 for N (1σ ≈ 1 % over τ ≥ 1 s) but not
-    for K (1σ ≈ 12 %: interval arithmetic calls a change only beyond ≈ 20–25 %; ×0.8 was
-    called in 8 of 10, docs/analysis/filters.md)."""
+    changed for N and K in 10 of 10 records; ×0.9 for N (1σ ≈ 1.1 % over τ ≥ 1 s) but not
+    for K (1σ ≈ 8.6 %: interval arithmetic calls a change only below ×(1 − σ)/(1 + σ) ≈
+    ×0.84; ×0.8 was called in 8 of 10, docs/analysis/filters.md)."""
     s = AnalysisSettings()
     status: dict[str, Counter] = {}
     for x in _records(10, seed=4242):
