@@ -11,6 +11,7 @@ import pytest
 
 from benchctl.analysis.allan.deviation import allan
 from benchctl.analysis.filtered import scaled_change, term_bound, term_homes
+from benchctl.analysis.filters import filter_response, parse_filter_arg
 from benchctl.analysis.filters.change import (
     BY_RATIO,
     CHANGED,
@@ -149,3 +150,14 @@ def test_scaled_change_carries_the_raw_term_through_the_adev_ratio() -> None:
     assert halved.status == CHANGED and halved.ratio_high == pytest.approx(0.5 * 1.5)
     assert scaled_change(raw, filt, "K", "g/√s", own, (32.0, 40.0), 64.0) is None  # no τ
     assert scaled_change(raw, filt, "K", "g/√s", _bound(3.0), (32.0, 512.0), 64.0) is None
+
+
+def test_a_filter_passing_dc_settles_where_its_adev_is_unchanged() -> None:
+    """FilterResponse.tau_settled_s: for a one-pole low-pass (DC gain 1) the ratio settles
+    to 1, so it is the τ from which the ADEV is unchanged (T = 10 s at 10 Hz)."""
+    r = filter_response(parse_filter_arg("kalman:q_g2=4e-11,r_g2=4e-7"), 10.0,
+                        n_g_rthz=200e-6, k_g_rts=10e-6)
+    assert r.tau_settled_s is not None and r.tau_settled_s == r.tau_unchanged_s
+    assert r.tau_settled_s >= 5 * 10.0
+    assert r.adev_ratio_settled == pytest.approx(1.0, abs=0.02)
+    assert settled_from(r.tau_s, r.adev_ratio) == (r.tau_settled_s, r.adev_ratio_settled)
