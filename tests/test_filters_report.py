@@ -304,6 +304,7 @@ def test_analyze_filter_option_adds_a_filter_row(run_file: Path, monkeypatch, ca
     for name, t in lms["terms"].items():  # each term as in the table: before → after, status
         assert f"{name} [{t['unit']}] " in lines[0] and t["status"] in lines[0]
     assert "→" in lines[0]
+    assert ("never settled" in lines[0]) == (lms["settled_tau_s"] is None)
 
 
 def test_analyze_csv_takes_filter_too(tmp_path: Path, monkeypatch, capsys) -> None:

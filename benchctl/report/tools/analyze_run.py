@@ -60,6 +60,9 @@ def filter_lines(rows: list[dict[str, Any]]) -> list[str]:
         nd, ratio = r["noise_density"], r["noise_density_ratio"]
         bits = [f"noise_density = {nd:.4g} µg/√Hz"
                 + ("" if ratio is None else f" (×{ratio:.3g})")]
+        st = r.get("settled_tau_s")
+        bits.append("never settled: every term after it bounded only" if st is None else
+                    f"terms fitted over τ ≥ {st:.4g} s (where it has settled; raw refitted there)")
         bits += [f"{name} [{t['unit']}] {term_text(t)}" for name, t in r["terms"].items()]
         resp = r.get("response") or {}
         if resp.get("bandwidth_3db_hz") is not None:
