@@ -10,6 +10,14 @@ before a record is written its exact upper bound, must fit into the free space (
 for the journal and summary). When it does not, or a write fails, no further run starts
 (``ExecContext.halted``), the run in question is recorded as failed (nothing half-written), and
 the campaign ends with exit 1.
+
+Benches whose availability is watched (``ExecContext.watches``: a labgrid place,
+:class:`benchctl.bench.lab_watch.PlaceWatch`) are asked after each failed attempt whether the
+lab caused it: an outage that ended is retried without counting the attempt, a place that
+went to somebody else (:class:`~benchctl.bench.lab_watch.BenchLost`) ends that bench's worker
+with its run put back in the queue for the other benches (``ExecContext.lost``: the campaign
+then stops resumably), and before a counted retry the bench's board is power-cycled when it
+can be.
 """
 
 from __future__ import annotations
@@ -21,7 +29,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from benchctl.acquire import outdir
 from benchctl.acquire.backend import (
@@ -36,8 +44,22 @@ from benchctl.acquire.backend import (
 from benchctl.acquire.journal import Journal
 from benchctl.acquire.space import SpaceGuard, estimate_run_bytes, record_bytes
 from benchctl.bench.config import BenchConfig
+from benchctl.bench.lab_watch import BenchLost
 from benchctl.campaign.spec import RunSpec
 from benchctl.errors import ConfigError
+
+
+class BenchWatch(Protocol):
+    """What the executor asks about a bench's lab (a
+    :class:`~benchctl.bench.lab_watch.PlaceWatch`)."""
+
+    def after_failure(self) -> bool:
+        """True: the lab caused the failure and is back (retry, attempt not counted)."""
+        ...
+
+    def power_cycle(self) -> bool:
+        """Power-cycle the bench's board if possible; True if done."""
+        ...
 
 
 @dataclass
@@ -66,6 +88,10 @@ class ExecContext:
     attempts: dict[str, int] | None = None
     halted: threading.Event = field(default_factory=threading.Event)
     halt_reason: list[str] = field(default_factory=list)
+    #: bench name -> its lab watch (labgrid benches only)
+    watches: dict[str, BenchWatch] = field(default_factory=dict)
+    #: (bench name, why) of each bench that was lost (its place went to somebody else)
+    lost: list[tuple[str, str]] = field(default_factory=list)
     _halt_lock: threading.Lock = field(default_factory=threading.Lock)
 
     def halt(self, reason: str) -> None:
@@ -79,6 +105,10 @@ class ExecContext:
             msg = f"stopping: {reason}; no further run starts"
             self.reporter.note(msg)
             self.journal.write("note", message=msg)
+
+
+#: Attempts of one run that a lab outage may cost without being counted as failures.
+MAX_OUTAGES_PER_RUN = 20
 
 
 class _WriteFailed(Exception):
@@ -117,7 +147,16 @@ class _Worker:
                     if why is not None:
                         ctx.halt(f"{why} (run {spec.index} {spec.run_id} not started)")
                         break
-                out = self.run_one(spec)
+                try:
+                    out = self.run_one(spec)
+                except BenchLost as exc:  # nothing more on this bench; the run goes back
+                    work.put(spec)
+                    ctx.lost.append((self.bench.name, str(exc)))
+                    ctx.journal.write("bench_lost", bench=self.bench.name, reason=str(exc),
+                                      requeued=spec.run_id)
+                    ctx.reporter.note(f"stopping bench '{self.bench.name}': {exc}; run "
+                                      f"{spec.index} {spec.run_id} goes back to the queue")
+                    break
                 outcomes[spec.run_id] = out
                 ctx.reporter.run_finished(out)
                 if out.status == "failed":
@@ -161,8 +200,13 @@ class _Worker:
         last_file: str | None = None
         tries = ctx.policy.retries + 1
         ids = {"run_id": spec.run_id, "index": spec.index, "bench": name}
-        for i in range(tries):
-            attempt = first_attempt + i
+        watch = ctx.watches.get(name)
+        i = 0  # counted (failed) attempts so far
+        outages = 0  # attempts not counted: the lab was away
+        attempt = first_attempt - 1
+        while i < tries:
+            attempt += 1
+            lost: BenchLost | None = None
             if ctx.attempts is not None:
                 ctx.attempts[key] = attempt
             ctx.journal.write("run_start", **ids, attempt=attempt)
@@ -190,6 +234,19 @@ class _Worker:
                 retryable = False
             kind = "complete" if status == "complete" else (
                 "aborted" if status == "aborted" or ctx.stop.is_set() else "failed")
+            lab_away = False
+            if kind == "failed" and watch is not None:
+                self._disconnect()
+                try:
+                    lab_away = watch.after_failure()  # blocks while the lab is away
+                except BenchLost as exc:
+                    with contextlib.suppress(AttributeError):
+                        record.error = f"{getattr(record, 'error', None) or status}; {exc}"
+                    kind, lost = "aborted", exc
+                if ctx.stop.is_set():
+                    kind = "aborted"
+                outages += int(lab_away)
+                lab_away = lab_away and outages <= MAX_OUTAGES_PER_RUN
             if kind == "aborted" and not getattr(record, "error", None):
                 with contextlib.suppress(AttributeError):
                     record.error = ctx.why_stopped() or "stopped before the run finished"
@@ -212,27 +269,38 @@ class _Worker:
             if kind == "aborted":
                 ctx.journal.write("run_aborted", **ids, attempt=attempt, reason=reason, file=rel)
                 self._disconnect()
+                if lost is not None:
+                    raise lost
                 return RunOutcome(spec.index, spec.run_id, "aborted", name, i + 1, rel, reason,
                                   nums["frames"], nums["sync_losses"], time.monotonic() - t0)
             last_file = rel or last_file
             self._disconnect()  # reconnect before the next attempt
-            more = retryable and i + 1 < tries and not ctx.halted.is_set()
-            delay = ctx.policy.delay_s(i + 1) if more else None
+            if lab_away and not ctx.halted.is_set():  # the lab's outage, not the run's failure
+                ctx.journal.write("run_attempt_failed", **ids, attempt=attempt, reason=reason,
+                                  file=rel, file_sha256=digest, retry_in_s=0.0, counted=False)
+                ctx.reporter.attempt_failed(name, spec, attempt, f"{reason} (lab outage: not "
+                                            "counted)", 0.0)
+                continue
+            i += 1
+            more = retryable and i < tries and not ctx.halted.is_set()
+            delay = ctx.policy.delay_s(i) if more else None
             ctx.journal.write("run_attempt_failed", **ids, attempt=attempt, reason=reason,
                               file=rel, file_sha256=digest, retry_in_s=delay)
             ctx.reporter.attempt_failed(name, spec, attempt, reason, delay)
             if not more:
                 break
+            if watch is not None:
+                watch.power_cycle()
             if ctx.stop.wait(delay or 0.0):
                 break
         if ctx.stop.is_set():  # interrupted while waiting to retry
             reason = f"interrupted before retrying (last attempt: {reason})"
             ctx.journal.write("run_aborted", **ids, attempt=attempt, reason=reason,
                               file=last_file)
-            return RunOutcome(spec.index, spec.run_id, "aborted", name, i + 1, last_file,
+            return RunOutcome(spec.index, spec.run_id, "aborted", name, i, last_file,
                               reason, None, None, time.monotonic() - t0)
-        ctx.journal.write("run_failed", **ids, attempts=i + 1, reason=reason, file=last_file)
-        return RunOutcome(spec.index, spec.run_id, "failed", name, i + 1, last_file, reason,
+        ctx.journal.write("run_failed", **ids, attempts=i, reason=reason, file=last_file)
+        return RunOutcome(spec.index, spec.run_id, "failed", name, i, last_file, reason,
                           None, None, time.monotonic() - t0)
 
 

@@ -7,12 +7,14 @@ the journal and the summary, and hands the plan to the one executor
 (:func:`benchctl.acquire.executor.execute`) with the real device backend
 (:class:`benchctl.acquire.device_backend.DeviceBackend`). It returns a
 :class:`CampaignSummary` whose ``exit_code`` follows benchctl.errors (0 all complete, 1 some
-failed or not run, 130 interrupted). Before any run starts, invalid input and unusable output
-raise ConfigError/OutputError (2), busy benches BenchLocked (3), a signal Interrupted (130).
+failed or not run, 3 a bench lost to somebody else with runs left, 130 interrupted). Before
+any run starts, invalid input and unusable output raise ConfigError/OutputError (2), busy
+benches BenchLocked (3), a signal Interrupted (130); labgrid benches are watched
+(:mod:`benchctl.bench.lab_watch`).
 
-File rules (docs/automation.md): a complete run goes to ``runs/<index>_<run_id>.h5`` and is
-never written again; failed and aborted attempts go to ``…attempt<k>.<status>.h5`` with a
-fresh ``k``; a resumed campaign trusts complete files over the journal.
+File rules (docs/automation.md): a complete run goes to ``runs/<index>_<run_id>.h5``, never
+written again; other attempts to ``…attempt<k>.<status>.h5`` (fresh ``k``); a resume trusts
+complete files over the journal.
 """
 
 from __future__ import annotations
@@ -52,10 +54,11 @@ from benchctl.acquire.space import (
     memory_shortfall,
 )
 from benchctl.bench.config import BenchConfig
+from benchctl.bench.lab_watch import hold_places, watches_for
 from benchctl.bench.locking import lock_all, lock_key
-from benchctl.bench.places import hold_places
 from benchctl.campaign.spec import RunSpec
 from benchctl.errors import (
+    EXIT_BENCH_UNAVAILABLE,
     EXIT_INTERRUPTED,
     EXIT_OK,
     EXIT_RUNS_FAILED,
@@ -79,6 +82,21 @@ class RunOptions:
     force: bool = False
     fail_fast: bool = False
     policy: RetryPolicy = field(default_factory=RetryPolicy)
+    #: longest wait for a busy labgrid place (through a reservation) before the first run, s
+    wait_s: float = 0.0
+    #: longest labgrid coordinator outage a running campaign waits out, s
+    outage_max_s: float = 3600.0
+
+    def check(self) -> None:
+        """ConfigError (exit 2) for retry options or waits out of bounds (0..MAX_WAIT_S s)."""
+        self.policy.check()
+        for opt, v in (("--wait", self.wait_s), ("--outage-max", self.outage_max_s)):
+            if not (isinstance(v, int | float) and 0 <= v <= MAX_WAIT_S):
+                raise ConfigError(f"{opt} {v}: not allowed (allowed: 0..{MAX_WAIT_S:g} s)")
+
+
+#: Bound of ``--wait`` and ``--outage-max``, s (7 days).
+MAX_WAIT_S = 7 * 86400.0
 
 
 @dataclass
@@ -87,7 +105,7 @@ class CampaignSummary:
 
     campaign: str
     run_dir: str
-    status: str  # complete | failed | interrupted
+    status: str  # complete | failed | stopped (a bench was lost) | interrupted
     exit_code: int
     started: str
     ended: str
@@ -192,13 +210,9 @@ def run_campaign(
     *,
     backend_factory: Callable[[dict[str, Any]], Backend] = DeviceBackend,
 ) -> CampaignSummary:
-    """``benchctl run``: everything from the campaign file to summary.json.
-
-    SIGINT/SIGTERM handlers are installed before anything else. Raises ConfigError /
-    OutputError (exit 2), BenchLocked / BenchUnavailable (exit 3) or Interrupted (130) before
-    any run starts, CampaignStopped (1) if the journal cannot be written any more; otherwise
-    returns the summary.
-    """
+    """``benchctl run``: everything from the campaign file to summary.json. The signal
+    handlers (SIGINT/SIGTERM/SIGHUP) come first; errors as the module docstring says, and
+    CampaignStopped (1) if the journal cannot be written any more."""
     stop = threading.Event()
     with Signals(stop) as sig:
         return _run(opts, reporter, backend_factory, stop, sig)
@@ -207,7 +221,7 @@ def run_campaign(
 def _run(opts: RunOptions, reporter: Reporter,
          backend_factory: Callable[[dict[str, Any]], Backend], stop: threading.Event,
          sig: Signals) -> CampaignSummary:
-    opts.policy.check()
+    opts.check()
     loaded, plan, benches = _load(opts)
     sig.check("while loading the campaign")
     name = loaded.campaign.name
@@ -264,7 +278,8 @@ def _run(opts: RunOptions, reporter: Reporter,
                                      on_stale=notes.add))
         places = stack.enter_context(hold_places(
             benches, previous=state.start.get("labgrid") if state and state.start else None,
-            on_note=notes.add, on_release_problem=reporter.note))
+            on_note=notes.add, on_release_problem=reporter.note, stop=stop,
+            wait_s=opts.wait_s))
         sig.check("while acquiring the labgrid places")
         handles = _connect(backend, benches, stack)
         sig.check("while opening the benches")
@@ -311,6 +326,14 @@ def _run(opts: RunOptions, reporter: Reporter,
                                  "(the data received so far is kept)") if sig.received else None,
         )
 
+        def lab_report(bench: str, event: str, message: str, fields: dict[str, Any]) -> None:
+            journal.write(event, bench=bench, message=message, **fields)
+            reporter.note(message)
+
+        ctx.watches.update(watches_for(benches, places, delay_s=opts.policy.delay_s,
+                                       outage_max_s=opts.outage_max_s, stop=stop,
+                                       report=lab_report))
+
         def poll() -> None:
             msg = sig.note()
             if msg:
@@ -348,13 +371,18 @@ def _finish(opts: RunOptions, ctx: ExecContext, plan: list[RunSpec],
     """Outcome per planned run, the exit code, campaign_end and summary.json."""
     runs = [done.get(s.run_id) or outcomes.get(s.run_id)
             or RunOutcome(s.index, s.run_id, "pending") for s in plan]
+    reason = ctx.halt_reason[0] if ctx.halt_reason else None
     if sig.received is not None:
         status, code = "interrupted", EXIT_INTERRUPTED
     elif all(r.status == "complete" for r in runs):
         status, code = "complete", EXIT_OK
+    elif ctx.lost and all(r.status in ("complete", "pending") for r in runs):
+        status, code = "stopped", EXIT_BENCH_UNAVAILABLE  # resumable: nothing failed
+        reason = reason or f"{ctx.lost[0][1]}; --resume continues"
     else:
         status, code = "failed", EXIT_RUNS_FAILED
-    reason = ctx.halt_reason[0] if ctx.halt_reason else None
+    for bench, why in ctx.lost:
+        notes.add(f"bench '{bench}' stopped: {why}")
     summary = CampaignSummary(
         campaign=plan[0].campaign if plan else "", run_dir=str(ctx.run_dir.resolve()),
         status=status, exit_code=code, started=started, ended=utc_now_iso(), resumed=resuming,

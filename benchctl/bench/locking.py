@@ -148,12 +148,19 @@ def _canonical_host(host: str) -> str:
 def lock_key(url: str) -> str:
     """The canonical identity of a port: a resolved device path; for ``rfc2217://`` and
     ``socket://`` the server as ``tcp://<host>:<port>`` (host canonical, see
-    :func:`_canonical_host`; URL options ignored: they do not change the server); else the
-    URL itself."""
+    :func:`_canonical_host`; URL options ignored: they do not change the server); for a
+    labgrid place ``labgrid://<host>:<port>/<place>`` (host canonical, the coordinator's
+    default port filled in, ``?resource=`` ignored: a place is acquired whole); else the URL
+    itself."""
     if url.startswith("/"):
         return os.path.realpath(url)
     text = url.strip()
     parts = urlsplit(text)
+    if parts.scheme.lower() == "labgrid" and parts.path.strip("/"):
+        from benchctl.bench.config import coordinator_address
+
+        host, _, port = coordinator_address(parts.netloc or None).rpartition(":")
+        return f"labgrid://{_canonical_host(host)}:{port}/{parts.path.strip('/')}"
     if parts.scheme.lower() in NETWORK_SCHEMES and parts.hostname:
         try:
             port = parts.port
@@ -266,6 +273,28 @@ def acquire(url: str, bench_name: str = "", directory: Path | None = None) -> Be
         os.write(fd, (json.dumps(record) + "\n").encode())
         os.fsync(fd)
     return BenchLock(url=url, path=path, fd=fd, stale=stale)
+
+
+def holder_of(url: str, directory: Path | None = None) -> dict[str, Any] | None:
+    """The record of the live process holding *url*'s lock in this lock directory (never
+    this process), None when nobody holds it. Looks only: creates no lock file."""
+    path = lock_path(url, directory)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK
+                     | getattr(os, "O_CLOEXEC", 0))
+    except OSError:
+        return None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except OSError as exc:
+            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                return None
+            holder = _read_holder(fd) or {}
+            return None if holder.get("pid") == os.getpid() else holder
+        return None
+    finally:
+        os.close(fd)
 
 
 def stale_message(lock: BenchLock) -> str | None:

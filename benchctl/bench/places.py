@@ -1,108 +1,193 @@
-"""Hold labgrid places for a campaign: acquire, resolve the serial port, release.
+"""labgrid places, one request at a time: acquire, resolve the serial port, release, and the
+reservation requests; :mod:`benchctl.bench.lab_watch` holds places over a whole command.
 
-:func:`hold_places` acquires the place of every labgrid bench of a run (all or nothing, in
-place-name order) before anything starts and releases them when the campaign ends, however it
-ends (success, failure, an exception, SIGINT/SIGTERM: the handlers only set a flag, so the
-release runs as the stack unwinds). A ``kill -9`` (or a second signal) leaves the places
-acquired by this ``host/user``: ``--resume`` of that run directory takes them over (the
-journal's ``campaign_start`` names them), anything else exits 3 naming the holder; or release
-by hand with ``labgrid-client -x <coordinator> -p <place> release``.
+:func:`acquire_place` acquires a place as labgrid's ``host/user`` (:func:`identity`), refusing
+(exit 3, naming them) a place acquired by or reserved for somebody else; a place acquired by
+somebody who allowed this identity (``labgrid-client allow host/user``) is used as it is and
+left to its holder; ``reuse`` takes over a place this identity still holds (``--resume`` after
+a ``kill -9``). :func:`held_message` tells a place held by this identity apart by the bench
+lock: a benchctl running here (named by pid), or nobody benchctl can see (a killed benchctl,
+labgrid-client, another lock directory).
 
 :func:`serial_url` is asked at every open of the port (the first connect and each retry), so
-a restarted exporter (new ser2net port) is found again, and a place somebody took away
-(``labgrid-client release --kick``) is noticed before the port is used.
+a restarted exporter (new ser2net port) is found again, and a place somebody took away is
+noticed before the port is used.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import threading
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
 from datetime import UTC, datetime
 from typing import Any
 
-from benchctl.bench.config import BenchConfig, LabgridPort, coordinator_address
+from benchctl.bench.config import LabgridPort, coordinator_address, labgrid_from_url
 from benchctl.bench.labgrid import (
     POLL_S,
     PlaceInfo,
+    Reserved,
     SerialResource,
     client_module,
+    command,
     detail,
-    get_place,
     identity,
-    labgrid_version,
-    pick_serial,
     place_info,
+    reservation_of,
+    reservations,
     resources_of,
     with_session,
 )
-from benchctl.errors import BenchLocked, BenchUnavailable, UserError
+from benchctl.bench.locking import holder_of, lock_dir
+from benchctl.errors import BenchLocked, BenchUnavailable
+
+#: Longest wait for the coordinator when undoing an acquisition that a signal interrupted, s.
+INTERRUPTED_RELEASE_S = 0.5
+
+
+def parse_url(url: str) -> LabgridPort:
+    """``labgrid://[host:port]/place[?resource=name]`` -> LabgridPort (the pseudo-URL of a
+    labgrid bench: :meth:`benchctl.bench.config.BenchConfig.resolved_url`)."""
+    fields = labgrid_from_url(url)
+    if not url.lower().startswith("labgrid:") or not fields["place"] or "/" in fields["place"]:
+        raise BenchUnavailable(f"{url}: not a labgrid place URL "
+                               "(expected labgrid://[host:port]/place[?resource=name])")
+    return LabgridPort(**fields)
+
+
+def labgrid_version() -> str | None:
+    """The installed labgrid's version, None if it is not installed."""
+    import importlib.metadata
+
+    try:
+        return importlib.metadata.version("labgrid")
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+def get_place(session: Any, name: str, address: str) -> Any:
+    """The place called *name* (exactly) on the session's coordinator."""
+    place = session.places.get(name)
+    if place is None:
+        known = ", ".join(sorted(session.places)) or "none"
+        raise BenchUnavailable(f"labgrid place '{name}' does not exist on coordinator "
+                               f"{address} (places: {known})")
+    return place
+
+
+async def snapshot(session: Any, name: str, address: str) -> PlaceInfo:
+    """The place *name* now, with its reservation (BenchUnavailable if it does not exist)."""
+    return place_info(get_place(session, name, address), resources_of(session),
+                      await reservations(session))
+
+
+def pick_serial(info: PlaceInfo, spec: LabgridPort,
+                address: str) -> tuple[str, SerialResource | None]:
+    """The place's serial port (by ``spec.resource`` when it has several)."""
+    where = f"labgrid place '{spec.place}' on {address}"
+    ports = [(label, res) for label, res in info.serial
+             if spec.resource is None or spec.resource == label
+             or (res is not None and spec.resource == res.path[3])]
+    if not ports:
+        want = f" named '{spec.resource}'" if spec.resource else ""
+        raise BenchUnavailable(f"{where} has no NetworkSerialPort{want} (matches: "
+                               f"{', '.join(info.matches) or 'none'}; is its exporter running?)")
+    if len(ports) > 1:
+        raise BenchUnavailable(f"{where} has {len(ports)} serial ports "
+                               f"({', '.join(n for n, _ in ports)}): set port.labgrid.resource")
+    return ports[0]
 
 
 def held_message(spec: LabgridPort, address: str, info: PlaceInfo, me: str) -> str:
-    """Why a place cannot be used: who holds it, and what to do (one line)."""
-    base = (f"labgrid place '{spec.place}' on coordinator {address} is acquired by "
-            f"{info.acquired} (since {info.since()})")
+    """Why a place cannot be used: who holds or reserved it, and what to do (one line).
+
+    A place held by this very identity is told apart by the bench lock of this host's lock
+    directory: a running benchctl holds it (named by pid), else nobody that benchctl can see."""
+    base = f"labgrid place '{spec.place}' on coordinator {address} is "
     if info.acquired == me:
-        return (base + ": that is you, without a running benchctl (a benchctl killed with "
-                "kill -9 leaves its place acquired): continue that campaign with --resume, or "
-                f"release it: labgrid-client -x {address} -p {spec.place} release")
-    return base + f"; wait until it is released (labgrid-client -x {address} who)"
+        holder = holder_of(spec.url(address))
+        if holder:
+            return (base + f"acquired by you ({me}, since {info.since()}) for the benchctl "
+                    f"running as pid {holder.get('pid')} (since {holder.get('started')}, "
+                    f"bench '{holder.get('bench')}'); wait until it ends, or stop it")
+        return (base + f"acquired by you ({me}, since {info.since()}) but not by a benchctl "
+                f"that uses lock directory {lock_dir()}: by labgrid-client, by a benchctl "
+                "with another lock directory or on another host named the same, or by one "
+                "that was killed (kill -9 leaves its place acquired); continue a killed "
+                f"campaign with --resume, or release it: labgrid-client -x {address} -p "
+                f"{spec.place} release")
+    if info.acquired:
+        return (base + f"acquired by {info.acquired} (since {info.since()}); wait until it "
+                f"is released (benchctl run --wait S, or labgrid-client -x {address} who)")
+    r = info.reservation
+    assert r is not None
+    return (base + f"reserved for {r.owner} (reservation {r.token}, {r.state}); wait for it "
+            f"(benchctl run --wait S) or use that reservation (LG_TOKEN={r.token})")
 
 
-def acquire_place(spec: LabgridPort, *, reuse: bool = False) -> dict[str, Any]:
+def _record(spec: LabgridPort, address: str, me: str, res: SerialResource,
+            info: PlaceInfo, *, reused: bool, allowed: bool) -> dict[str, Any]:
+    return {"place": spec.place, "coordinator": address, "acquired_by": info.acquired or me,
+            "acquired_at": datetime.now(UTC).isoformat(timespec="milliseconds")
+            .replace("+00:00", "Z"), "reused": reused, "allowed": allowed,
+            "exporter": res.exporter, "resource": res.name, "url": res.url,
+            "serial": (res.params.get("extra") or {}).get("path"),
+            "power": list(info.power), "place_changed": info.changed,
+            "labgrid_version": labgrid_version()}
+
+
+def acquire_place(spec: LabgridPort, *, reuse: bool = False, token: str | None = None,
+                  stop: threading.Event | None = None) -> dict[str, Any]:
     """Acquire *spec*'s place for :func:`identity` and wait for its serial port.
 
     With *reuse*, a place already acquired by this identity is taken as it is (``--resume``
-    after a crash). Raises BenchLocked (exit 3) naming the holder when it is acquired by
-    anybody else, BenchUnavailable (exit 3) when it does not exist, has no (available) serial
-    port, or the coordinator cannot be reached. Returns the provenance record:
-    ``{place, coordinator, acquired_by, acquired_at, reused, exporter, resource, url, serial,
-    labgrid_version}``.
+    after a crash); a place whose holder allowed this identity is used without acquiring it
+    (``allowed: true``, never released by benchctl). *token*: the reservation the place is
+    allocated to for us (``$LG_TOKEN`` or benchctl's own). Raises BenchLocked (exit 3) naming
+    the holder when it is acquired by, or reserved for, anybody else; BenchUnavailable (exit 3)
+    when it does not exist, has no (available) serial port, or the coordinator cannot be
+    reached; Interrupted (130) when *stop* is set meanwhile. Returns the provenance record:
+    ``{place, coordinator, acquired_by, acquired_at, reused, allowed, exporter, resource, url,
+    serial, power, place_changed, labgrid_version}`` (``place_changed``: the coordinator's
+    last-change stamp of the place once held, epoch s of the coordinator's clock).
     """
     address = coordinator_address(spec.coordinator)
     me = identity()
-    client_module()
-    from labgrid.remote.generated import labgrid_coordinator_pb2 as pb
+    client = client_module()
 
     async def op(session: Any) -> dict[str, Any]:
-        place = get_place(session, spec, address)
-        info = place_info(place, resources_of(session))
-        reused = bool(place.acquired) and reuse and place.acquired == me
-        if place.acquired and not reused:
+        info = await snapshot(session, spec.place, address)
+        allowed = info.acquired not in (None, me) and info.usable_by(me)
+        reused = info.acquired == me and reuse
+        if info.acquired and not (reused or allowed):
             raise BenchLocked(held_message(spec, address, info, me))
-        if not reused:
+        if not info.acquired and info.reserved_for_other(me, token):
+            raise BenchLocked(held_message(spec, address, info, me))
+        if not (reused or allowed):
             _, res = pick_serial(info, spec, address)
             if res is None or not res.avail:
                 raise BenchUnavailable(f"labgrid place '{spec.place}' on {address}: its serial "
                                        "port is not available (exporter offline?)")
             try:
-                await session.stub.AcquirePlace(pb.AcquirePlaceRequest(placename=spec.place))
-            except Exception as exc:  # grpc AioRpcError: acquired meanwhile, resource busy …
-                await session.sync_with_coordinator()
-                info = place_info(get_place(session, spec, address), resources_of(session))
-                if info.acquired and info.acquired != me:
+                await command(session, "acquire", place=spec.place, allow_unmatched=False)
+            except client.Error as exc:  # acquired meanwhile, resource busy, not reserved …
+                info = await snapshot(session, spec.place, address)
+                if (info.acquired and info.acquired != me) or info.reserved_for_other(me, token):
                     raise BenchLocked(held_message(spec, address, info, me)) from None
                 raise BenchUnavailable(f"labgrid place '{spec.place}' on {address} cannot be "
                                        f"acquired: {detail(exc)}") from None
-            await session.sync_with_coordinator()
         try:
             res = await _wait_serial(session, spec, address, spec.timeout_s)
         except BenchUnavailable:
-            if not reused:
+            if not (reused or allowed):
                 with contextlib.suppress(Exception):
-                    await session.stub.ReleasePlace(pb.ReleasePlaceRequest(
-                        placename=spec.place, fromuser=me))
+                    await command(session, "release_from", place=spec.place, acquired=me)
             raise
-        return {"place": spec.place, "coordinator": address, "acquired_by": me,
-                "acquired_at": datetime.now(UTC).isoformat(timespec="milliseconds")
-                .replace("+00:00", "Z"), "reused": reused, "exporter": res.exporter,
-                "resource": res.name, "url": res.url,
-                "serial": (res.params.get("extra") or {}).get("path"),
-                "labgrid_version": labgrid_version()}
+        info = await snapshot(session, spec.place, address)
+        return _record(spec, address, me, res, info, reused=reused, allowed=allowed)
 
-    return with_session(address, op, spec.timeout_s + 5.0)
+    return with_session(address, op, spec.timeout_s + 5.0, stop)
 
 
 async def _wait_serial(session: Any, spec: LabgridPort, address: str,
@@ -111,9 +196,9 @@ async def _wait_serial(session: Any, spec: LabgridPort, address: str,
     me = identity()
     deadline = time.monotonic() + wait_s
     while True:
-        place = get_place(session, spec, address)
+        place = get_place(session, spec.place, address)
         info = place_info(place, resources_of(session))
-        if place.acquired != me:
+        if not info.usable_by(me):
             state = (f"acquired by {place.acquired}, not by you ({me})" if place.acquired
                      else "not acquired")
             raise BenchUnavailable(f"labgrid place '{spec.place}' on {address} is {state}; "
@@ -139,7 +224,7 @@ async def _wait_serial(session: Any, spec: LabgridPort, address: str,
 
 def serial_url(spec: LabgridPort) -> str:
     """``rfc2217://host:port`` of the place's serial port now (asked anew at every open, so a
-    restarted exporter is found again); the place must be acquired by :func:`identity`."""
+    restarted exporter is found again); the place must be usable by :func:`identity`."""
     address = coordinator_address(spec.coordinator)
 
     async def op(session: Any) -> SerialResource:
@@ -150,85 +235,72 @@ def serial_url(spec: LabgridPort) -> str:
     return res.url
 
 
-def release_place(spec: LabgridPort) -> bool:
-    """Release the place if :func:`identity` holds it; True if it was released."""
+def release_place(spec: LabgridPort, timeout_s: float | None = None) -> bool:
+    """Release the place if :func:`identity` holds it (labgrid's ``release-from``: never
+    somebody else's); True if it was held and released. *timeout_s*: the coordinator's
+    reply timeout (default the spec's + 5 s)."""
     address = coordinator_address(spec.coordinator)
     me = identity()
-    client_module()
-    from labgrid.remote.generated import labgrid_coordinator_pb2 as pb
 
     async def op(session: Any) -> bool:
-        place = get_place(session, spec, address)
-        if place.acquired != me:
+        if get_place(session, spec.place, address).acquired != me:
             return False
-        await session.stub.ReleasePlace(pb.ReleasePlaceRequest(placename=spec.place,
-                                                               fromuser=me))
-        await session.sync_with_coordinator()
+        await command(session, "release_from", place=spec.place, acquired=me)
         return True
 
-    return with_session(address, op, spec.timeout_s + 5.0)
+    return with_session(address, op, timeout_s or spec.timeout_s + 5.0)
 
 
-def _place_key(bench: BenchConfig) -> tuple[str, str]:
-    lg = bench.port.labgrid
-    assert lg is not None
-    return coordinator_address(lg.coordinator), lg.place
+def poll_reservation(spec: LabgridPort, token: str, stop: threading.Event | None) -> Reserved:
+    from labgrid.remote.generated import labgrid_coordinator_pb2 as pb
+
+    address = coordinator_address(spec.coordinator)
+
+    async def op(session: Any) -> Reserved:
+        try:
+            reply = await session.stub.PollReservation(pb.PollReservationRequest(token=token))
+        except Exception as exc:  # grpc: unknown token
+            from benchctl.bench.labgrid import detail
+
+            raise BenchUnavailable(f"labgrid reservation {token} on {address}: "
+                                   f"{detail(exc)}") from None
+        return reservation_of(reply.reservation)
+
+    return with_session(address, op, spec.timeout_s, stop)
 
 
-def _reusable(bench: BenchConfig, previous: Mapping[str, Any] | None) -> bool:
-    """Whether the previous invocation on this run directory held this bench's place as
-    this identity (its journal's ``campaign_start`` ``labgrid`` record)."""
-    rec = (previous or {}).get(bench.name)
-    if not isinstance(rec, Mapping):
-        return False
-    address, place = _place_key(bench)
-    return (rec.get("place"), rec.get("coordinator"), rec.get("acquired_by")) == (
-        place, address, identity())
+def create_reservation(spec: LabgridPort, stop: threading.Event | None) -> str:
+    from labgrid.remote.generated import labgrid_coordinator_pb2 as pb
+
+    address = coordinator_address(spec.coordinator)
+
+    async def op(session: Any) -> str:
+        want = {"main": pb.Reservation.Filter(filter={"name": spec.place})}
+        reply = await session.stub.CreateReservation(
+            pb.CreateReservationRequest(filters=want, prio=0.0))
+        return str(reply.reservation.token)
+
+    return with_session(address, op, spec.timeout_s, stop)
 
 
-@contextlib.contextmanager
-def hold_places(
-    benches: Sequence[BenchConfig],
-    *,
-    previous: Mapping[str, Any] | None = None,
-    on_note: Callable[[str], None] | None = None,
-    on_release_problem: Callable[[str], None] | None = None,
-) -> Iterator[dict[str, dict[str, Any]]]:
-    """Acquire the place of every labgrid bench; yields ``{bench name: provenance record}``
-    (empty, without importing labgrid, when no bench is a labgrid place).
+def cancel_reservation(spec: LabgridPort, token: str) -> None:
+    """Cancel reservation *token* (labgrid's ``cancel-reservation``)."""
+    address = coordinator_address(spec.coordinator)
 
-    *previous*: the ``labgrid`` records of the run directory being resumed; a place still
-    acquired by this identity for it is reused (``reused: true``, a note says so). A place that
-    is busy raises BenchLocked (exit 3) after the places taken so far are released again.
-    Every place is released on the way out; a release that fails is reported through
-    *on_release_problem* (default *on_note*) with the command that releases it by hand.
-    """
-    lab = sorted((b for b in benches if b.port.labgrid is not None), key=_place_key)
-    held: dict[str, dict[str, Any]] = {}
-    specs: dict[str, LabgridPort] = {}
-    try:
-        for b in lab:
-            assert b.port.labgrid is not None
-            try:
-                rec = acquire_place(b.port.labgrid, reuse=_reusable(b, previous))
-            except UserError as exc:
-                raise type(exc)(f"bench '{b.name}': {exc}") from None
-            held[b.name] = rec
-            specs[b.name] = b.port.labgrid
-            if rec["reused"] and on_note is not None:
-                on_note(f"bench '{b.name}': reusing labgrid place '{rec['place']}' on "
-                        f"{rec['coordinator']}, still acquired by {rec['acquired_by']} for "
-                        "this run directory (the previous benchctl did not release it)")
-        yield held
-    finally:
-        report = on_release_problem or on_note
-        for name in reversed(list(specs)):
-            spec = specs[name]
-            try:
-                release_place(spec)
-            except UserError as exc:
-                if report is not None:
-                    addr = coordinator_address(spec.coordinator)
-                    report(f"bench '{name}': could not release labgrid place '{spec.place}' "
-                           f"({exc}); release it with: labgrid-client -x {addr} -p "
-                           f"{spec.place} release")
+    async def op(session: Any) -> None:
+        await command(session, "cancel_reservation", token=token)
+
+    with_session(address, op, spec.timeout_s)
+
+
+def busy_place(spec: LabgridPort, stop: threading.Event | None) -> PlaceInfo | None:
+    """The place if somebody else holds or reserved it now, else None."""
+    address = coordinator_address(spec.coordinator)
+    me = identity()
+
+    async def op(session: Any) -> PlaceInfo:
+        return await snapshot(session, spec.place, address)
+
+    info = with_session(address, op, spec.timeout_s, stop)
+    other = info.acquired not in (None, me) and not info.usable_by(me)
+    return info if other or (not info.acquired and info.reserved_for_other(me, None)) else None

@@ -8,8 +8,9 @@ scheme provided by a package registered in the entry-point group ``benchctl.seri
 A labgrid bench (``port.labgrid``, pseudo-URL ``labgrid://host:port/place``) is opened through
 the serial port its place publishes: :func:`benchctl.bench.places.serial_url` asks the
 coordinator at every open (``rfc2217://host:port`` of the exporter's ser2net), so the place
-must be acquired by this ``host/user`` (``benchctl run`` does that; by hand:
-``labgrid-client -p PLACE acquire``).
+must be usable by this ``host/user``: acquired by it (``benchctl run``, ``probe`` and
+``calibrate`` do that; by hand: ``labgrid-client -p PLACE acquire``) or allowed by its holder
+(``labgrid-client -p PLACE allow host/user``).
 
 pyserial swallows an ImportError raised inside a handler module and reports
 "protocol 'x' not known" instead; :func:`open_port` imports the handler itself first so that
@@ -133,8 +134,7 @@ def open_url(
 def labgrid_url(url: str) -> str:
     """The serial URL (``rfc2217://host:port``) behind a ``labgrid://[host:port]/place`` URL
     now; the place must be acquired by this host/user. BenchUnavailable otherwise."""
-    from benchctl.bench.labgrid import parse_url
-    from benchctl.bench.places import serial_url
+    from benchctl.bench.places import parse_url, serial_url
 
     return serial_url(parse_url(url))
 

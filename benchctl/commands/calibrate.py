@@ -6,13 +6,16 @@ Thin: :func:`benchctl.acquire.calibrate.measure` streams (under the bench lock),
 measured quantities (value, 1 σ uncertainty, old profile value, difference) and one of the
 measured frame periods against the old and the new profile; ``--json`` prints the same as a
 document on stdout (human text on stderr). Exit 0; 2 on bad input; 3 when the bench is
-unavailable or reports clocks other than the profile's (nothing is written then).
+unavailable or reports clocks other than the profile's (nothing is written then); 130 on
+SIGINT/SIGTERM/SIGHUP. A labgrid bench's place is acquired for the measurement and released
+after it (:func:`benchctl.bench.places.hold_bench`), as ``benchctl run`` does.
 """
 
 from __future__ import annotations
 
 import json
 import sys
+import threading
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Annotated, Any
@@ -27,6 +30,7 @@ from benchctl.acquire.calibrate import (
     measure,
     write_bench_config,
 )
+from benchctl.acquire.signals import Signals
 from benchctl.analysis.calibration.summary import DEFAULT_TOLERANCE, Calibration, summarise
 from benchctl.analysis.calibration.timing import (
     ClockFit,
@@ -34,6 +38,7 @@ from benchctl.analysis.calibration.timing import (
     fit_clock_factor,
     period_from_counters,
 )
+from benchctl.bench.lab_watch import hold_bench
 from benchctl.campaign.validation import load_bench
 from benchctl.errors import EXIT_BENCH_UNAVAILABLE, ConfigError
 
@@ -227,7 +232,10 @@ def register(app: typer.Typer) -> None:
             rate = res.long.frames * res.long.tick_hz / res.long.ticks
             print(f"[{i}/{n}] {step.label()}: {rate:.2f} frames/s", file=err, flush=True)
 
-        meas = measure(config, plan, progress=progress, note=lambda m: print(m, file=err))
+        stop = threading.Event()
+        with Signals(stop, raise_in_main=True), hold_bench(  # a labgrid place, as run does
+                config, lock=False, stop=stop, on_note=lambda m: print(f"note: {m}", file=err)):
+            meas = measure(config, plan, progress=progress, note=lambda m: print(m, file=err))
         cal = analyse(meas, plan, tolerance)
         written: Path | None = None
         if write is not None and meas.problem is None:

@@ -1,15 +1,20 @@
-"""`benchctl ports` (list serial ports, or with ``--labgrid`` the places and resources of a
-labgrid coordinator) and `benchctl probe` (identify a device on a URL)."""
+"""`benchctl ports` (list serial ports, or with ``--labgrid`` the places — free, reserved or
+acquired by whom — resources and reservations of a labgrid coordinator) and `benchctl probe`
+(identify a device on a URL; a ``labgrid://`` place is locked and acquired for it like
+``benchctl run`` does, and released after it, also after SIGINT/SIGTERM/SIGHUP)."""
 
 from __future__ import annotations
 
 import json
+import sys
+import threading
 from typing import Any
 
 import typer
 from serial.tools import list_ports
 
-from benchctl.bench.config import DEFAULT_BENCH
+from benchctl.acquire.signals import Signals
+from benchctl.bench.config import DEFAULT_BENCH, BenchConfig
 from benchctl.bench.device import Device
 from benchctl.bench.session import DeviceError
 from benchctl.bench.transport import handler_packages, open_url
@@ -55,10 +60,11 @@ def labgrid_listing(coordinator: str | None, timeout_s: float) -> dict[str, Any]
     timeout in s. BenchUnavailable (exit 3) without labgrid or a reachable coordinator."""
     from benchctl.bench.labgrid import identity, lab_listing
 
-    address, places, resources = lab_listing(coordinator, timeout_s)
+    address, places, resources, booked = lab_listing(coordinator, timeout_s)
     return {"coordinator": address, "you": identity(),
             "places": [p.as_dict() for p in places],
-            "resources": [r.as_dict() for r in resources]}
+            "resources": [r.as_dict() for r in resources],
+            "reservations": [r.as_dict() for r in booked]}
 
 
 def _labgrid_lines(info: dict[str, Any]) -> list[str]:
@@ -67,8 +73,14 @@ def _labgrid_lines(info: dict[str, Any]) -> list[str]:
         lines.append("no places (create one: labgrid-client -p NAME create; "
                      "labgrid-client -p NAME add-match EXPORTER/GROUP/NetworkSerialPort)")
     for p in info["places"]:
+        r = p["reservation"]
+        booked = f"reserved for {r['owner']} (reservation {r['token']}, {r['state']})" if r else ""
         state = (f"acquired by {p['acquired_by']} since {p['changed']}" if p["acquired_by"]
-                 else "free")
+                 else booked or "free")
+        if p["acquired_by"] and booked:
+            state += f"; {booked}"
+        if p["allowed"]:
+            state += f"; allowed: {', '.join(p['allowed'])}"
         lines.append(f"place {p['place']}\t{state}" + (f"\t{p['comment']}" if p["comment"]
                                                        else ""))
         for s in p["serial_ports"]:
@@ -80,6 +92,13 @@ def _labgrid_lines(info: dict[str, Any]) -> list[str]:
                          f"({s['serial'] or '?'} on exporter {s['exporter']})")
         if not p["serial_ports"]:
             lines.append(f"  no NetworkSerialPort matches ({', '.join(p['matches']) or 'none'})")
+        if p["power"]:
+            lines.append(f"  power {', '.join(p['power'])} (benchctl power-cycles it before a "
+                         "retry)")
+    for r in info["reservations"]:
+        where = f" -> place {r['place']}" if r["place"] else ""
+        tags = " ".join(f"{k}={v}" for k, v in r["filters"].items())
+        lines.append(f"reservation {r['token']}\t{r['state']}\t{r['owner']}\t{tags}{where}")
     lines.append("resources:" if info["resources"] else "resources: none (no exporter)")
     for r in info["resources"]:
         held = f"acquired by place {r['acquired']}" if r["acquired"] else "not acquired"
@@ -167,8 +186,22 @@ def register(app: typer.Typer) -> None:
         timeout: float = typer.Option(1.0, "--timeout", help="reply timeout, s"),
         as_json: bool = typer.Option(False, "--json", help="machine-readable output"),
     ) -> None:
-        """Identify the device on a port: *IDN?, STAT?, CONF? (exit 3 if nothing answers)."""
-        info = probe(port, baud, timeout)
+        """Identify the device on a port: *IDN?, STAT?, CONF? (exit 3 if nothing answers); a
+        labgrid:// place is locked and acquired for it, then released."""
+        stop = threading.Event()
+        with Signals(stop, raise_in_main=True):
+            if port.lower().startswith("labgrid:"):
+                from benchctl.bench.lab_watch import hold_bench
+                from benchctl.bench.places import parse_url
+
+                spec = parse_url(port)  # a one-line error for a malformed place URL
+                bench = BenchConfig.model_validate(
+                    {"name": "probe", "port": {"labgrid": spec.model_dump(exclude_none=True)}})
+                with hold_bench(bench, lock=True, stop=stop,
+                                on_note=lambda m: print(f"note: {m}", file=sys.stderr)):
+                    info = probe(port, baud, timeout)
+            else:
+                info = probe(port, baud, timeout)
         if as_json:
             typer.echo(json.dumps(info, indent=2))
             return

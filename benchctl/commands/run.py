@@ -4,12 +4,16 @@ Rendering only: :mod:`benchctl.acquire.runner` does the work and calls a reporte
 reporter draws rich progress bars (campaign: runs done/total + ETA; each bench: frames,
 bytes/s, sync losses); otherwise it prints one plain, timestamped line per event (no control
 codes). ``--json`` prints only the summary JSON on stdout and sends the human text to stderr.
-``--log-file`` appends the plain lines to a file in every mode.
+``--log-file`` appends the plain lines to a file in every mode. After a hang-up (SIGHUP: the
+terminal or SSH session is gone) writing to it fails; :class:`HangupSafe` then drops the
+terminal text and the campaign ends as a SIGTERM would (the log file keeps every line).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import sys
 import threading
 import time
@@ -43,6 +47,49 @@ from benchctl.acquire.runner import CampaignSummary, RunOptions, run_campaign
 from benchctl.campaign.spec import RunSpec
 from benchctl.commands.validate import check_report_sections
 from benchctl.errors import ConfigError, UserError
+
+
+class HangupSafe:
+    """A text stream whose writes stop (silently) after the first OSError (EIO on a closed
+    terminal, EPIPE): the output of a campaign whose terminal hung up must not stop it. Its
+    file descriptor is then pointed at /dev/null, so that nothing else (the interpreter's
+    last flush) fails on it either."""
+
+    def __init__(self, stream: IO[str]) -> None:
+        self.stream = stream
+        self.gone = False
+
+    def _hung_up(self) -> None:
+        self.gone = True
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, self.stream.fileno())
+            os.close(null)
+
+    def write(self, text: str) -> int:
+        if not self.gone:
+            try:
+                return self.stream.write(text)
+            except OSError:
+                self._hung_up()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self.gone:
+            try:
+                self.stream.flush()
+            except OSError:
+                self._hung_up()
+
+    def isatty(self) -> bool:
+        return not self.gone and self.stream.isatty()
+
+    def fileno(self) -> int:
+        return self.stream.fileno()
+
+    @property
+    def encoding(self) -> str:
+        return getattr(self.stream, "encoding", "utf-8") or "utf-8"
 
 
 def _run_label(spec: RunSpec | RunOutcome) -> str:
@@ -258,11 +305,15 @@ def register(app: typer.Typer) -> None:
                                                    f"s (0..{MAX_BACKOFF_CAP_S:g})")] = 30.0,
         heartbeat: Annotated[float, typer.Option("--heartbeat", help="when not a terminal: a "
                                                  "progress line every N s (0: none)")] = 60.0,
+        wait: Annotated[float, typer.Option("--wait", help="labgrid: wait up to N s for a busy "
+                                            "place (through a reservation)")] = 0.0,
+        outage_max: Annotated[float, typer.Option("--outage-max", help="labgrid: longest "
+                                                  "coordinator outage waited out, s")] = 3600.0,
     ) -> None:
         """Run a campaign on its bench(es); exit 0 only if every run completed."""
         if resume and resume_dir is not None and campaign.is_dir() and resume_dir.is_file():
             campaign, resume_dir = resume_dir, campaign  # `run --resume DIR CAMPAIGN`
-        human: IO[str] = sys.stderr if json_out else sys.stdout
+        human: IO[str] = HangupSafe(sys.stderr if json_out else sys.stdout)  # type: ignore[assignment]
         log: IO[str] | None = None
         reporter: LineReporter | None = None
         try:
@@ -284,6 +335,7 @@ def register(app: typer.Typer) -> None:
                 campaign=campaign, benches=list(bench or []), out=out, resume=resume,
                 resume_dir=resume_dir, force=force, fail_fast=fail_fast,
                 policy=RetryPolicy(retries=retries, backoff_s=backoff, max_backoff_s=backoff_max),
+                wait_s=wait, outage_max_s=outage_max,
             )
             try:
                 summary = run_campaign(opts, reporter)
@@ -298,7 +350,7 @@ def register(app: typer.Typer) -> None:
                     print(line, file=human, flush=True)
             if json_out:
                 payload: dict[str, Any] = summary.as_dict()
-                print(json.dumps(payload, indent=2), flush=True)
+                print(json.dumps(payload, indent=2), file=HangupSafe(sys.stdout), flush=True)
         except Exception as exc:
             if log is not None and reporter is not None:
                 reporter.emit(f"error: {_one_line(str(exc))}", to_stream=False)
