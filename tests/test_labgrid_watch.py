@@ -23,7 +23,7 @@ from test_runner import FAST, FakeBackend, _bench, _ctx, _specs
 from benchctl.acquire.backend import RetryPolicy
 from benchctl.acquire.executor import execute
 from benchctl.acquire.journal import read_journal
-from benchctl.bench.lab_watch import BenchLost
+from benchctl.bench.labgrid.watch import BenchLost
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -205,3 +205,99 @@ def test_the_event_loop_thread_ends_with_shutdown(no_loop_thread: None) -> None:
         while _loop_threads() and time.monotonic() < deadline:
             time.sleep(0.01)
         assert _loop_threads() == []
+
+
+def _watch(monkeypatch: pytest.MonkeyPatch, looks: list[Any], record: dict[str, Any]
+           ) -> tuple[Any, list[tuple[str, str, dict[str, Any]]], list[str]]:
+    """A PlaceWatch whose looks at the coordinator answer from *looks* (a PlaceInfo, or an
+    exception to raise), and whose re-acquisition is recorded instead of done."""
+    from benchctl.bench.config import LabgridPort
+    from benchctl.bench.labgrid import watch as watch_mod
+
+    reports: list[tuple[str, str, dict[str, Any]]] = []
+    acquired: list[str] = []
+    spec = LabgridPort(place="bench-0", coordinator="127.0.0.1:1")
+    w = watch_mod.PlaceWatch("b", spec, record, delay_s=lambda k: 0.0, outage_max_s=60.0,
+                             stop=threading.Event(),
+                             report=lambda e, m, f: reports.append((e, m, f)))
+    answers = iter(looks)
+
+    def look() -> Any:
+        got = next(answers)
+        if isinstance(got, BaseException):
+            raise got
+        return got
+
+    def acquire(spec: Any, **kw: Any) -> dict[str, Any]:
+        acquired.append(spec.place)
+        return {"url": "rfc2217://127.0.0.1:2?ign_set_control", "place_changed": 300.0}
+
+    monkeypatch.setattr(w, "_look", look)
+    monkeypatch.setattr(watch_mod, "acquire_place", acquire)
+    return w, reports, acquired
+
+
+def _place(acquired: str | None, changed: float, *, serial: bool = True) -> Any:
+    from benchctl.bench.labgrid.lab import PlaceInfo, SerialResource
+
+    path = ("exp-0", "sil", "NetworkSerialPort", "RawSerialPort")
+    res = SerialResource(path, True, "bench-0" if acquired else None,
+                         {"host": "127.0.0.1", "port": 2})
+    return PlaceInfo("bench-0", acquired, changed, "", ("exp-0/sil/NetworkSerialPort",),
+                     (("RawSerialPort", res),) if serial else ())
+
+
+def test_a_quick_coordinator_restart_is_not_a_kick(monkeypatch: pytest.MonkeyPatch) -> None:
+    from benchctl.bench.labgrid import identity
+
+    me = identity()
+    # the coordinator restarted between the failure and the look: the place is free, and
+    # its change stamp is the one benchctl saw when it held it (or older: not saved yet)
+    for stamp in (100.0, 42.0):
+        record = {"place_changed": 100.0, "allowed": False}
+        w, reports, acquired = _watch(monkeypatch, [_place(None, stamp)], record)
+        assert w.after_failure() is True
+        assert acquired == ["bench-0"] and record["place_changed"] == 300.0
+        assert [(e, f["reacquired"]) for e, _, f in reports] == [("lab_back", True)]
+    # released by somebody else (the release stamps the place later): lost, not re-acquired
+    w, reports, acquired = _watch(monkeypatch, [_place(None, 100.5)],
+                                  {"place_changed": 100.0, "allowed": False})
+    with pytest.raises(BenchLost, match="released by somebody else"):
+        w.after_failure()
+    assert acquired == [] and reports == []
+    # acquired by somebody else: lost
+    w, _, acquired = _watch(monkeypatch, [_place("h/alice", 100.5)], {"place_changed": 100.0})
+    with pytest.raises(BenchLost, match="h/alice"):
+        w.after_failure()
+    assert acquired == []
+    # still ours and the coordinator never went away: the bench's own failure
+    w, reports, _ = _watch(monkeypatch, [_place(me, 100.0)], {"place_changed": 100.0})
+    assert w.after_failure() is False and reports == []
+    # a place somebody allowed us is never acquired by benchctl, even when it is free
+    w, _, acquired = _watch(monkeypatch, [_place(None, 50.0)],
+                            {"place_changed": 100.0, "allowed": True})
+    with pytest.raises(BenchLost):
+        w.after_failure()
+    assert acquired == []
+
+
+def test_an_outage_is_waited_out_until_place_and_port_are_back(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from benchctl.bench.labgrid import identity
+    from benchctl.bench.labgrid.client import CoordinatorAway
+    from benchctl.errors import BenchUnavailable
+
+    me = identity()
+    away = CoordinatorAway("cannot reach the labgrid coordinator at 127.0.0.1:1")
+    looks = [away, away, BenchUnavailable("labgrid place 'bench-0' does not exist"),
+             _place(me, 100.0, serial=False), _place(me, 100.0)]
+    w, reports, acquired = _watch(monkeypatch, looks, {"place_changed": 100.0})
+    assert w.after_failure() is True
+    assert [e for e, _, _ in reports] == ["lab_away"] * 4 + ["lab_back"]
+    assert reports[-1][2]["reacquired"] is False and acquired == []
+    assert "no attempt is counted" in reports[0][1]
+    # away longer than --outage-max: lost (resumable), with the reason
+    w, _, _ = _watch(monkeypatch, [away] * 3, {"place_changed": 100.0})
+    w.outage_max_s = 0.0
+    with pytest.raises(BenchLost, match="has been away for 0 s"):
+        w.after_failure()

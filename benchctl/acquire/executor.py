@@ -12,9 +12,9 @@ for the journal and summary). When it does not, or a write fails, no further run
 the campaign ends with exit 1.
 
 Benches whose availability is watched (``ExecContext.watches``: a labgrid place,
-:class:`benchctl.bench.lab_watch.PlaceWatch`) are asked after each failed attempt whether the
+:class:`benchctl.bench.labgrid.watch.PlaceWatch`) are asked after each failed attempt whether the
 lab caused it: an outage that ended is retried without counting the attempt, a place that
-went to somebody else (:class:`~benchctl.bench.lab_watch.BenchLost`) ends that bench's worker
+went to somebody else (:class:`~benchctl.bench.labgrid.watch.BenchLost`) ends that bench's worker
 with its run put back in the queue for the other benches (``ExecContext.lost``: the campaign
 then stops resumably), and before a counted retry the bench's board is power-cycled when it
 can be.
@@ -44,14 +44,14 @@ from benchctl.acquire.backend import (
 from benchctl.acquire.journal import Journal
 from benchctl.acquire.space import SpaceGuard, estimate_run_bytes, record_bytes
 from benchctl.bench.config import BenchConfig
-from benchctl.bench.lab_watch import BenchLost
+from benchctl.bench.labgrid.watch import BenchLost
 from benchctl.campaign.spec import RunSpec
 from benchctl.errors import ConfigError
 
 
 class BenchWatch(Protocol):
     """What the executor asks about a bench's lab (a
-    :class:`~benchctl.bench.lab_watch.PlaceWatch`)."""
+    :class:`~benchctl.bench.labgrid.watch.PlaceWatch`)."""
 
     def after_failure(self) -> bool:
         """True: the lab caused the failure and is back (retry, attempt not counted)."""

@@ -10,7 +10,7 @@ the journal and the summary, and hands the plan to the one executor
 failed or not run, 3 a bench lost to somebody else with runs left, 130 interrupted). Before
 any run starts, invalid input and unusable output raise ConfigError/OutputError (2), busy
 benches BenchLocked (3), a signal Interrupted (130); labgrid benches are watched
-(:mod:`benchctl.bench.lab_watch`).
+(:mod:`benchctl.bench.labgrid.watch`).
 
 File rules (docs/automation.md): a complete run goes to ``runs/<index>_<run_id>.h5``, never
 written again; other attempts to ``…attempt<k>.<status>.h5`` (fresh ``k``); a resume trusts
@@ -54,7 +54,8 @@ from benchctl.acquire.space import (
     memory_shortfall,
 )
 from benchctl.bench.config import BenchConfig
-from benchctl.bench.lab_watch import hold_places, watches_for
+from benchctl.bench.labgrid.hold import hold_places
+from benchctl.bench.labgrid.watch import watches_for
 from benchctl.bench.locking import lock_all, lock_key
 from benchctl.campaign.spec import RunSpec
 from benchctl.errors import (

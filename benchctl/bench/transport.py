@@ -6,7 +6,7 @@ scheme provided by a package registered in the entry-point group ``benchctl.seri
 (a package ``pkg`` provides scheme ``x`` with a module ``pkg.protocol_x``).
 
 A labgrid bench (``port.labgrid``, pseudo-URL ``labgrid://host:port/place``) is opened through
-the serial port its place publishes: :func:`benchctl.bench.places.serial_url` asks the
+the serial port its place publishes: :func:`benchctl.bench.labgrid.places.serial_url` asks the
 coordinator at every open (``rfc2217://host:port`` of the exporter's ser2net), so the place
 must be usable by this ``host/user``: acquired by it (``benchctl run``, ``probe`` and
 ``calibrate`` do that; by hand: ``labgrid-client -p PLACE acquire``) or allowed by its holder
@@ -134,7 +134,7 @@ def open_url(
 def labgrid_url(url: str) -> str:
     """The serial URL (``rfc2217://host:port``) behind a ``labgrid://[host:port]/place`` URL
     now; the place must be acquired by this host/user. BenchUnavailable otherwise."""
-    from benchctl.bench.places import parse_url, serial_url
+    from benchctl.bench.labgrid.places import parse_url, serial_url
 
     return serial_url(parse_url(url))
 
@@ -144,7 +144,7 @@ def open_port(bench: BenchConfig) -> serial.SerialBase:
     bench's port is looked up on its coordinator first (at every call)."""
     url = bench.resolved_url()
     if bench.port.labgrid is not None:
-        from benchctl.bench.places import serial_url
+        from benchctl.bench.labgrid.places import serial_url
 
         url = serial_url(bench.port.labgrid)
     return open_url(

@@ -8,7 +8,7 @@ measured frame periods against the old and the new profile; ``--json`` prints th
 document on stdout (human text on stderr). Exit 0; 2 on bad input; 3 when the bench is
 unavailable or reports clocks other than the profile's (nothing is written then); 130 on
 SIGINT/SIGTERM/SIGHUP. A labgrid bench's place is acquired for the measurement and released
-after it (:func:`benchctl.bench.places.hold_bench`), as ``benchctl run`` does.
+after it (:func:`benchctl.bench.labgrid.hold.hold_bench`), as ``benchctl run`` does.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ from benchctl.analysis.calibration.timing import (
     fit_clock_factor,
     period_from_counters,
 )
-from benchctl.bench.lab_watch import hold_bench
+from benchctl.bench.labgrid.hold import hold_bench
 from benchctl.campaign.validation import load_bench
 from benchctl.errors import EXIT_BENCH_UNAVAILABLE, ConfigError
 

@@ -191,8 +191,8 @@ def register(app: typer.Typer) -> None:
         stop = threading.Event()
         with Signals(stop, raise_in_main=True):
             if port.lower().startswith("labgrid:"):
-                from benchctl.bench.lab_watch import hold_bench
-                from benchctl.bench.places import parse_url
+                from benchctl.bench.labgrid.hold import hold_bench
+                from benchctl.bench.labgrid.places import parse_url
 
                 spec = parse_url(port)  # a one-line error for a malformed place URL
                 bench = BenchConfig.model_validate(

@@ -1,5 +1,5 @@
 """labgrid places, one request at a time: acquire, resolve the serial port, release, and the
-reservation requests; :mod:`benchctl.bench.lab_watch` holds places over a whole command.
+reservation requests; :mod:`benchctl.bench.labgrid.hold` holds places over a whole command.
 
 :func:`acquire_place` acquires a place as labgrid's ``host/user`` (:func:`identity`), refusing
 (exit 3, naming them) a place acquired by or reserved for somebody else; a place acquired by
@@ -24,20 +24,22 @@ from datetime import UTC, datetime
 from typing import Any
 
 from benchctl.bench.config import LabgridPort, coordinator_address, labgrid_from_url
-from benchctl.bench.labgrid import (
+from benchctl.bench.labgrid.client import (
     POLL_S,
-    PlaceInfo,
-    Reserved,
-    SerialResource,
     client_module,
     command,
     detail,
     identity,
+    with_session,
+)
+from benchctl.bench.labgrid.lab import (
+    PlaceInfo,
+    Reserved,
+    SerialResource,
     place_info,
     reservation_of,
     reservations,
     resources_of,
-    with_session,
 )
 from benchctl.bench.locking import holder_of, lock_dir
 from benchctl.errors import BenchLocked, BenchUnavailable
@@ -252,6 +254,10 @@ def release_place(spec: LabgridPort, timeout_s: float | None = None) -> bool:
 
 
 def poll_reservation(spec: LabgridPort, token: str, stop: threading.Event | None) -> Reserved:
+    """Reservation *token* now (labgrid's PollReservation request, which also keeps it
+    alive; the client offers it only as ``_wait_reservation``, a loop without a bound);
+    BenchUnavailable (exit 3) for a token the coordinator does not know."""
+    client_module()
     from labgrid.remote.generated import labgrid_coordinator_pb2 as pb
 
     address = coordinator_address(spec.coordinator)
@@ -260,8 +266,6 @@ def poll_reservation(spec: LabgridPort, token: str, stop: threading.Event | None
         try:
             reply = await session.stub.PollReservation(pb.PollReservationRequest(token=token))
         except Exception as exc:  # grpc: unknown token
-            from benchctl.bench.labgrid import detail
-
             raise BenchUnavailable(f"labgrid reservation {token} on {address}: "
                                    f"{detail(exc)}") from None
         return reservation_of(reply.reservation)
@@ -270,15 +274,18 @@ def poll_reservation(spec: LabgridPort, token: str, stop: threading.Event | None
 
 
 def create_reservation(spec: LabgridPort, stop: threading.Event | None) -> str:
-    from labgrid.remote.generated import labgrid_coordinator_pb2 as pb
-
+    """A new reservation for *spec*'s place (filter ``name=<place>``, priority 0), made with
+    labgrid's ``reserve --shell`` command; its token."""
     address = coordinator_address(spec.coordinator)
 
     async def op(session: Any) -> str:
-        want = {"main": pb.Reservation.Filter(filter={"name": spec.place})}
-        reply = await session.stub.CreateReservation(
-            pb.CreateReservationRequest(filters=want, prio=0.0))
-        return str(reply.reservation.token)
+        lines = await command(session, "create_reservation", filters=[f"name={spec.place}"],
+                              prio=0.0, shell=True, wait=False)
+        for line in lines:
+            if line.startswith("export LG_TOKEN="):
+                return line.split("=", 1)[1].strip()
+        raise BenchUnavailable(f"labgrid coordinator {address}: no reservation token in the "
+                               f"reply to reserve name={spec.place} ({'; '.join(lines)})")
 
     return with_session(address, op, spec.timeout_s, stop)
 
