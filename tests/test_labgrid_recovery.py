@@ -4,8 +4,8 @@ out, no run is failed, the place is acquired again), somebody kicks the place an
 (the campaign stops resumably, exit 3, nothing failed), a board wedges (labgrid's power
 driver cycles it, the retry completes), and places are reserved (``ports --labgrid`` shows
 it, ``run`` refuses or, with ``--wait``, queues a reservation and runs once it is allocated;
-``$LG_TOKEN`` is honoured). Each step waits for an event (a line printed, a state reached),
-never for a time.
+``$LG_TOKEN`` of a reservation by tag is honoured). Each step waits for an event (a line
+printed, a state reached), never for a time.
 """
 
 from __future__ import annotations
@@ -125,8 +125,8 @@ def test_a_wedged_board_is_power_cycled_through_the_place(lab: Lab, tmp_path: Pa
     assert lab.holder("bench-0") is None
 
 
-def _reserve(lab: Lab, **env: str) -> str:
-    r = lab.client("reserve", "--shell", "name=bench-0", **env)
+def _reserve(lab: Lab, *filters: str, **env: str) -> str:
+    r = lab.client("reserve", "--shell", *(filters or ("name=bench-0",)), **env)
     assert r.returncode == 0, r.stderr
     m = re.search(r"LG_TOKEN=(\w+)", r.stdout)
     assert m, r.stdout
@@ -166,12 +166,18 @@ def test_reservations_are_shown_refused_waited_for_and_used(lab: Lab, tmp_path: 
     assert rec["reservation"] == mine.group(1) and rec["acquired_by"] == me
     assert lab.listing()["reservations"] == []  # benchctl cancelled its own
     assert lab.holder("bench-0") is None
-    # LG_TOKEN: our own reservation (labgrid-client reserve) is used, and stays ours
-    token = _reserve(lab)
+    # LG_TOKEN: our own reservation by tag (labgrid-client reserve board=adxl346) is used
+    # for the place it was allocated to, and stays ours
+    tagged = lab.client("-p", "bench-0", "set-tags", "board=adxl346")
+    assert tagged.returncode == 0, tagged.stderr
+    out = benchctl(tmp_path, lab, "ports", "--labgrid")
+    assert "place bench-0\tfree\n  tags board=adxl346\n" in out.stdout, out.stdout
+    token = _reserve(lab, "board=adxl346")
     r = benchctl(tmp_path, lab, "run", camp, "--bench", bench, "--out", "out", "--json",
                  LG_TOKEN=token)
     assert r.returncode == 0, r.stderr
     rec = journal(Path(json.loads(r.stdout)["run_dir"]))[0]["labgrid"]["lab0"]
     assert rec["reservation"] == token
-    assert [x["token"] for x in lab.listing()["reservations"]] == [token]
+    booked = lab.listing()["reservations"]
+    assert [(x["token"], x["filters"]) for x in booked] == [(token, {"board": "adxl346"})]
     assert lab.client("cancel-reservation", token).returncode == 0

@@ -301,3 +301,39 @@ def test_an_outage_is_waited_out_until_place_and_port_are_back(
     w.outage_max_s = 0.0
     with pytest.raises(BenchLost, match="has been away for 0 s"):
         w.after_failure()
+
+
+def test_lg_token_goes_to_the_bench_whose_place_it_was_allocated(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from benchctl.bench.config import LabgridPort
+    from benchctl.bench.labgrid import reserve as reserve_mod
+    from benchctl.bench.labgrid.lab import Reserved
+    from benchctl.errors import BenchLocked, BenchUnavailable
+
+    specs = [LabgridPort(place=p, coordinator="127.0.0.1:1") for p in ("bench-0", "bench-1")]
+    states = iter(["waiting", "allocated"])
+    polled: list[str] = []
+
+    def poll(spec: Any, token: str, stop: Any) -> Reserved:
+        polled.append(token)
+        return Reserved(token, "h/me", next(states), {"board": "adxl346"}, "bench-1")
+
+    monkeypatch.setattr(reserve_mod, "poll_reservation", poll)
+    monkeypatch.setattr(reserve_mod, "RESERVATION_POLL_S", 0.0)
+    monkeypatch.delenv("LG_TOKEN", raising=False)
+    assert reserve_mod.env_reservation(specs, wait_s=5, stop=None, note=None) is None
+    monkeypatch.setenv("LG_TOKEN", "TOK1")
+    got = reserve_mod.env_reservation(specs, wait_s=5, stop=None, note=None)
+    assert got == ("TOK1", ("127.0.0.1:1", "bench-1")) and polled == ["TOK1", "TOK1"]
+    # allocated to a place that is no bench's: one line naming both
+    states = iter(["allocated"])
+    with pytest.raises(BenchUnavailable, match=r"allocated to place 'bench-1' on 127.0.0.1:1, "
+                       r"which is not the place of a bench here \(bench-0\)"):
+        reserve_mod.env_reservation(specs[:1], wait_s=5, stop=None, note=None)
+    # still waiting when --wait ends: exit 3; expired: exit 3 saying so
+    states = iter(["waiting"] * 100)
+    with pytest.raises(BenchLocked, match="still waiting after 0 s"):
+        reserve_mod.env_reservation(specs, wait_s=0, stop=None, note=None)
+    states = iter(["expired"])
+    with pytest.raises(BenchUnavailable, match="is expired"):
+        reserve_mod.env_reservation(specs, wait_s=5, stop=None, note=None)

@@ -83,6 +83,8 @@ def _labgrid_lines(info: dict[str, Any]) -> list[str]:
             state += f"; allowed: {', '.join(p['allowed'])}"
         lines.append(f"place {p['place']}\t{state}" + (f"\t{p['comment']}" if p["comment"]
                                                        else ""))
+        if p["tags"]:
+            lines.append("  tags " + " ".join(f"{k}={v}" for k, v in p["tags"].items()))
         for s in p["serial_ports"]:
             if "resource" not in s:
                 lines.append(f"  serial {s['name']}: exporter offline")
