@@ -21,6 +21,7 @@ from pathlib import Path
 
 import pytest
 from test_labgrid_support import (
+    CMD_S,
     Lab,
     OnTerminal,
     benchctl,
@@ -155,7 +156,7 @@ def test_probe_and_calibrate_acquire_and_release_also_on_hangup(lab: Lab,
         try:
             wait_until(f"{args[0]} to hold the place", lambda: lab.holder("bench-0"))
             term.hang_up()
-            assert term.proc.wait(30) == 130, args
+            assert term.proc.wait(CMD_S) == 130, args
         finally:
             term.close()
         assert lab.holder("bench-0") is None, args
@@ -199,7 +200,7 @@ def test_held_place_hangup_kill9_resume_and_allow(lab: Lab, tmp_path: Path) -> N
         assert "by a benchctl with another lock directory" in line
         # the terminal hangs up (SIGHUP): journalled, the place released, exit 130
         term.hang_up()
-        assert term.proc.wait(30) == 130
+        assert term.proc.wait(CMD_S) == 130
     finally:
         term.close()
     assert lab.holder("bench-0") is None
@@ -265,7 +266,7 @@ def test_dead_exporter_mid_run_is_a_clean_retried_recorded_failure(lab: Lab,
         lines: list[str] = []
         wait_for(p, "[lab1] complete ", stream=p.stderr, seen=lines)  # --json: events on stderr
         kill_group(lab.exporters[1])  # the exporter host dies: exporter and its ser2net
-        out, err = p.communicate(timeout=90)
+        out, err = p.communicate(timeout=CMD_S)
     finally:
         p.kill()
     err = "".join(lines) + err

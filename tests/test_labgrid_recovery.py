@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 from test_labgrid import ENDLESS, campaign
 from test_labgrid_support import (
+    CMD_S,
     Lab,
     benchctl,
     end_loop_thread,
@@ -71,7 +72,7 @@ def test_outage_is_waited_out_and_a_kick_stops_resumably(lab: Lab, tmp_path: Pat
         kick = lab.client("-p", "bench-0", "release", "--kick", LG_USERNAME="alice")
         assert kick.returncode == 0, kick.stderr
         assert lab.client("-p", "bench-0", "acquire", LG_USERNAME="alice").returncode == 0
-        out, err = p.communicate(timeout=60)
+        out, err = p.communicate(timeout=CMD_S)
     finally:
         p.kill()
     text = "".join(seen) + out
@@ -158,7 +159,7 @@ def test_reservations_are_shown_refused_waited_for_and_used(lab: Lab, tmp_path: 
         assert mine and mine.group(1) != token
         cancel = lab.client("cancel-reservation", token, LG_USERNAME="alice")
         assert cancel.returncode == 0, cancel.stderr
-        out_text, err = p.communicate(timeout=60)
+        out_text, err = p.communicate(timeout=CMD_S)
     finally:
         p.kill()
     assert p.returncode == 0, err

@@ -42,9 +42,13 @@ import yaml
 from test_firmware_support import REPO, SIL_BIN, make, require
 
 BIN = Path(sys.executable).parent
-#: Longest wait for a process to come up or go away, s.
-START_S = 20.0
+#: Longest wait for a process to come up or go away, s. These and CMD_S are bounds against
+#: a hang, never a synchronisation (nothing waits for them to pass); generous, since a loaded
+#: 2-core machine starts a Python process in 10-20 s.
+START_S = 60.0
 STOP_S = 5.0
+#: Longest time one benchctl command of a test may take, s.
+CMD_S = 300.0
 
 
 def lab_tool(name: str) -> str:
@@ -344,7 +348,7 @@ class Lab:
             self.power.close()
 
 
-def benchctl(tmp: Path, lab: Lab, *args: str | Path, timeout: float = 60, **env: str
+def benchctl(tmp: Path, lab: Lab, *args: str | Path, timeout: float = CMD_S, **env: str
              ) -> subprocess.CompletedProcess[str]:
     """``python -m benchctl ARGS`` in *tmp* (not a TTY; lock dir ``tmp/locks`` unless env
     sets BENCHCTL_LOCK_DIR)."""
@@ -360,7 +364,7 @@ def benchctl_all(tmp: Path, lab: Lab, calls: list[tuple[list[str | Path], dict[s
     procs = [start_benchctl(tmp, lab, *args, **env) for args, env in calls]
     out = []
     for p in procs:
-        stdout, stderr = p.communicate(timeout=120)
+        stdout, stderr = p.communicate(timeout=CMD_S)
         out.append(subprocess.CompletedProcess(p.args, p.returncode, stdout, stderr))
     return out
 
@@ -403,7 +407,7 @@ class OnTerminal:
         self.master: int | None = master
         self.text = ""
 
-    def wait_text(self, needle: str, timeout_s: float = 60.0) -> str:
+    def wait_text(self, needle: str, timeout_s: float = CMD_S) -> str:
         """Read the terminal until *needle* appeared (bounded); everything read so far."""
         import select
 
@@ -436,16 +440,22 @@ class OnTerminal:
 def wait_line(proc: subprocess.Popen[str], needle: str, *, stream: IO[str] | None = None,
               seen: list[str] | None = None) -> list[str]:
     """Read *proc*'s stdout (or *stream*) until a line contains *needle*; returns the lines
-    read (also appended to *seen*). Ends when the line comes or the stream closes."""
+    read (also appended to *seen*). Ends when the line comes or the stream closes (a process
+    that has not printed it within CMD_S s is killed, which closes it)."""
     src = stream or proc.stdout
     assert src is not None
     lines: list[str] = []
-    for line in src:
-        lines.append(line)
-        if seen is not None:
-            seen.append(line)
-        if needle in line:
-            return lines
+    watchdog = threading.Timer(CMD_S, proc.kill)  # a hung benchctl ends the wait (bound only)
+    watchdog.start()
+    try:
+        for line in src:
+            lines.append(line)
+            if seen is not None:
+                seen.append(line)
+            if needle in line:
+                return lines
+    finally:
+        watchdog.cancel()
     raise AssertionError(f"no line with {needle!r} in {lines}")
 
 
