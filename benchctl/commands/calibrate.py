@@ -9,13 +9,16 @@ against the old and the new profile; ``--json`` prints the same as a document on
 text on stderr). Exit 0; 1 when the measured profile fails its own check (a held-out or fitted
 setting it does not predict within ``--tolerance``): nothing is written unless ``--force``,
 which writes it with the failure recorded in the file; 2 on bad input; 3 when the bench is
-unavailable or reports clocks other than the profile's (nothing is written then).
+unavailable or reports clocks other than the profile's (nothing is written then); 130 on
+SIGINT/SIGTERM/SIGHUP. A labgrid bench's place is acquired for the measurement and released
+after it (:func:`benchctl.bench.labgrid.hold.hold_bench`), as ``benchctl run`` does.
 """
 
 from __future__ import annotations
 
 import json
 import sys
+import threading
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Annotated, Any
@@ -30,6 +33,7 @@ from benchctl.acquire.calibrate import (
     measure,
     write_bench_config,
 )
+from benchctl.acquire.signals import Signals
 from benchctl.analysis.calibration.clock import (
     TICK_SIGMA,
     ClockComparison,
@@ -41,6 +45,7 @@ from benchctl.analysis.calibration.clock import (
 from benchctl.analysis.calibration.summary import DEFAULT_TOLERANCE, Calibration, summarise
 from benchctl.analysis.calibration.timing import PeriodPoint, period_point
 from benchctl.bench import timing
+from benchctl.bench.labgrid.hold import hold_bench
 from benchctl.campaign.validation import load_bench
 from benchctl.errors import EXIT_BENCH_UNAVAILABLE, EXIT_RUNS_FAILED, ConfigError
 
@@ -250,7 +255,10 @@ def register(app: typer.Typer) -> None:
             rate = res.long.frames * res.long.tick_hz / res.long.ticks
             print(f"[{i}/{n}] {step.label()}: {rate:.2f} frames/s", file=err, flush=True)
 
-        meas = measure(config, plan, progress=progress, note=lambda m: print(m, file=err))
+        stop = threading.Event()
+        with Signals(stop, raise_in_main=True), hold_bench(  # a labgrid place, as run does
+                config, lock=False, stop=stop, on_note=lambda m: print(f"note: {m}", file=err)):
+            meas = measure(config, plan, progress=progress, note=lambda m: print(m, file=err))
         cal = analyse(meas, plan, tolerance)
         written: Path | None = None
         failed = bool(cal.check_failures)
