@@ -150,7 +150,7 @@ class Profile(_Strict):
 class LabgridPort(_Strict):
     """A labgrid place whose ``NetworkSerialPort`` (an exporter's ser2net, RFC 2217) is the
     bench's port. ``benchctl run`` acquires the place for the campaign and releases it at the
-    end (:mod:`benchctl.bench.places`, docs/automation.md "Benches in a labgrid lab")."""
+    end (:mod:`benchctl.bench.labgrid.places`, docs/automation.md "Benches in a labgrid lab")."""
 
     place: str = Field(..., min_length=1, pattern=r"^[^/?#\s\x00-\x1f\x7f]+$",
                        description="labgrid place name")
