@@ -8,14 +8,14 @@ phase ``x_k = Σ_{j<k} (y_j - ȳ) / fs`` (x_0 = 0, N+1 points), ``τ = m / fs`` 
 (overlapping estimator, every start index). ADEV = √AVAR [g]. This is exactly
 ``allantools.oadev(y, rate=fs, data_type="freq", taus=m/fs)``.
 
-Confidence intervals: chi-square with the equivalent degrees of freedom (EDF) of the overlapping
-AVAR from Greenhall's general algorithm (Greenhall & Riley 2003; NIST SP 1065 §5.2.4) for the
-power-law type α at each τ. α by the lag-1 autocorrelation method (Riley & Greenhall 2004) on
-the detrended non-overlapping τ-averages. Acceleration samples are *frequency* data, so α is
-restricted to 0 white FM (white acceleration, N), -1 flicker FM (bias instability, B) and -2
-random-walk FM (acceleration random walk, K); a PM reading (+1/+2) is accepted only when the
-AVAR itself falls as τ^≤-1.5 on both sides of that τ, else it is treated as white FM (a spectral
-line reads as PM to the lag-1 test but is not broadband PM noise).
+Confidence intervals: the AVAR points are decomposed into a mixture of white PM (Q), white
+FM (N), flicker FM (B), random-walk FM (K) and a rate ramp (R) by maximum likelihood
+(:mod:`benchctl.analysis.allan.mixture`); at every τ the EDF and the skewness of the estimator
+are those of that mixture (exact sums for the sampled process, :mod:`benchctl.analysis.allan.
+edf`), the interval a three-moment shifted chi-square, and α the type carrying most of the
+noise AVAR there. A single noise type identified per τ (the lag-1 method,
+:mod:`benchctl.analysis.allan.noise_id`) is not used: it is fooled by mixtures (white + random
+walk records read as flicker where white carries > 99 % of the AVAR).
 """
 
 from __future__ import annotations
@@ -24,13 +24,21 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+from scipy.special import chdtri
 
 from benchctl.analysis._base import DEFAULT_CHUNK, Result, SampleSource
 from benchctl.analysis.allan.core import oadev_from_phase, phase_from_samples, tau_grid
-from benchctl.analysis.allan.edf import avar_ci
-from benchctl.analysis.allan.noise_id import noise_alpha
+from benchctl.analysis.allan.edf import estimator_quantiles, nu_eff
+from benchctl.analysis.allan.mixture import (
+    SYSTEMATIC_FLOOR,
+    fit_composition,
+    mixture_statistics,
+    to_ieee,
+)
 
 TauGridKind = Literal["octave", "decade", "dense"]
+DESCRIBED_RISK = 0.01
+"""Simultaneous risk of the check that the mixture describes every AVAR point."""
 
 
 @dataclass(frozen=True)
@@ -38,11 +46,14 @@ class AllanResult(Result):
     """Overlapping Allan variance of one record.
 
     ``tau_s`` s; ``avar_g2`` g²; ``adev_g`` g; ``ci_low_g``/``ci_high_g`` ADEV bounds in g at
-    ``confidence`` (two-sided); ``edf`` equivalent degrees of freedom (Greenhall); ``alpha``
-    power-law exponent used for the EDF (0, -1, -2; +1/+2 only when justified, see
-    :func:`noise_alpha`); ``alpha_lag1`` the unrounded lag-1 estimate (NaN: too few averages);
-    ``alpha_carried`` True where α was carried over from the previous τ (fewer than 32
-    non-overlapping averages); ``n_terms`` second differences averaged.
+    ``confidence`` (two-sided); ``edf`` equivalent degrees of freedom of each AVAR estimate
+    under the noise mixture ``composition`` (IEEE
+    952 squared coefficients: Q² g²s², N² g²/Hz, B² g², K² g²/s, R² g²/s²; fitted to the
+    points with τ ≥ ``composition_tau_min_s``); ``mixture_avar_g2`` that mixture's AVAR (g²)
+    at each τ; ``alpha`` the power-law exponent of the type carrying most of its noise AVAR
+    there (0 white FM, -1 flicker FM, -2 random-walk FM, +2 white PM); ``n_terms`` second
+    differences averaged; ``warnings`` one sentence each where the intervals rest on the
+    mixture outside what it describes.
     """
 
     fs_hz: float
@@ -58,29 +69,79 @@ class AllanResult(Result):
     ci_high_g: np.ndarray
     confidence: float
     grid: str
-    alpha_lag1: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    alpha_carried: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    composition: dict[str, float] = field(default_factory=dict)
+    mixture_avar_g2: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    composition_tau_min_s: float | None = None
+    warnings: tuple[str, ...] = ()
+
+    def band_g(
+        self,
+        confidence: float,
+        *,
+        floor: float = 0.0,
+        where: np.ndarray | None = None,
+        upper_only: bool = False,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Simultaneous ADEV band (low, high in g) over the τ points ``where`` (default all):
+        each point's interval at the Šidák level ``confidence``^(1/points), two-sided or,
+        with ``upper_only``, one-sided upper (low = 0); see :func:`avar_limits`. Points
+        outside ``where`` get NaN."""
+        sel = np.ones(self.tau_s.size, dtype=bool) if where is None else np.asarray(where)
+        lo = np.full(self.tau_s.size, np.nan)
+        hi = np.full(self.tau_s.size, np.nan)
+        n = int(sel.sum())
+        if n == 0:
+            return lo, hi
+        lo_av, hi_av = avar_limits(self.avar_g2[sel], self.edf[sel],
+                                   1.0 - confidence ** (1.0 / n), floor, upper_only)
+        lo[sel], hi[sel] = np.sqrt(lo_av), np.sqrt(hi_av)
+        return lo, hi
 
 
-def _alphas(
-    x: np.ndarray, fs_hz: float, ms: np.ndarray, allow_pm: bool, backend: str
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per-τ α for the EDF, the raw lag-1 estimates and the carried-over mask.
+def avar_limits(
+    avar: np.ndarray, edf: np.ndarray, risk: float, floor: float = 0.0,
+    upper_only: bool = False,
+) -> tuple[np.ndarray, np.ndarray]:
+    """AVAR bounds (g²) of each point at per-point ``risk`` (two-sided: risk/2 a tail;
+    ``upper_only``: the upper limit at one-sided ``risk``, low = 0): chi-square on the EDF
+    with the systematic ``floor`` (:func:`benchctl.analysis.allan.edf.nu_eff`).
 
-    Where too few averages exist the previous τ's α is kept (white FM before the first)."""
-    alphas = np.zeros(len(ms), dtype=np.int64)
-    raw = np.full(len(ms), np.nan)
-    carried = np.zeros(len(ms), dtype=bool)
-    last = 0
-    for k, m in enumerate(ms):
-        a, p = noise_alpha(x, fs_hz, int(m), allow_pm=allow_pm, backend=backend)
-        if a is None:
-            carried[k] = True
-        else:
-            last = a
-            raw[k] = p
-        alphas[k] = last
-    return alphas, raw, carried
+    Chi-square, not the three-moment shape of the 68 % intervals: that shape's support starts
+    above zero and understates the lower tail of the estimator beyond ≈ 1 % at EDF < 10
+    (simultaneous 99 % upper limits built on it were exceeded by the true AVAR in 7–10 % of
+    records; on χ² 0.3–0.9 %: docs/analysis/allan.md)."""
+    nu = nu_eff(edf, floor)
+    hi = avar * nu / chdtri(nu, 1.0 - (risk if upper_only else risk / 2.0))
+    if upper_only:
+        return np.zeros_like(avar), hi
+    return avar * nu / chdtri(nu, risk / 2.0), hi
+
+
+def _described(avar: np.ndarray, mean: np.ndarray, edf: np.ndarray,
+               use: np.ndarray) -> np.ndarray:
+    """False at the points of ``use`` whose AVAR lies outside the mixture's simultaneous
+    1 - :data:`DESCRIBED_RISK` range (chi-square on the EDF with the stated systematic
+    floor), True elsewhere."""
+    n = max(1, int(use.sum()))
+    nu = nu_eff(edf, SYSTEMATIC_FLOOR)
+    risk = 1.0 - (1.0 - DESCRIBED_RISK) ** (1.0 / n)
+    q_lo = chdtri(nu, 1.0 - risk / 2.0) / nu
+    q_hi = chdtri(nu, risk / 2.0) / nu
+    return ~use | ((avar >= mean * q_lo) & (avar <= mean * q_hi))
+
+
+def _warnings(tau: np.ndarray, avar: np.ndarray, mean: np.ndarray, described: np.ndarray,
+              below: np.ndarray) -> tuple[str, ...]:
+    out: list[str] = []
+    if (~described).any():
+        pts = ", ".join(f"{t:g} s ({np.sqrt(a / m):.2f})" for t, a, m in
+                        zip(tau[~described], avar[~described], mean[~described], strict=True))
+        out.append("the noise mixture behind the Allan intervals does not describe the AVAR at "
+                   f"tau = {pts} (data/mixture ADEV); the intervals there assume its EDF")
+    if below.any():
+        out.append(f"tau < {tau[~below].min():g} s was left out of the noise mixture behind the "
+                   "Allan intervals; the intervals there assume the mixture extrapolated")
+    return tuple(out)
 
 
 def allan(
@@ -96,12 +157,14 @@ def allan(
     backend: str = "auto",
     chunk: int = DEFAULT_CHUNK,
     allow_pm: bool = True,
+    composition_tau_min_s: float | None = None,
 ) -> AllanResult:
     """Overlapping AVAR of ``source`` (units × ``scale`` = g) sampled at ``fs_hz``.
 
     ``ms``: explicit averaging factors (else :func:`tau_grid` with ``grid``/``per_decade``/
-    ``cap_fraction``). Confidence intervals: chi-square on EDF (see module docstring);
-    ``allow_pm=False`` never uses the PM EDFs (α = +1/+2).
+    ``cap_fraction``). Confidence intervals from the noise mixture fitted to the AVAR points
+    with τ ≥ ``composition_tau_min_s`` (s; default all; e.g. above held samples); see the
+    module docstring. ``allow_pm=False`` leaves white PM (Q) out of the mixture.
     """
     n = len(source)
     if ms is None:
@@ -113,26 +176,32 @@ def allan(
         grid_name = "explicit"
     x = phase_from_samples(source, fs_hz, scale, chunk, backend)
     avar = oadev_from_phase(x, fs_hz, ms, backend)
-    alphas, raw, carried = _alphas(x, fs_hz, ms, allow_pm, backend)
     del x
-    rows = zip(avar, alphas, ms, strict=True)
-    ci = np.array([avar_ci(float(v), int(a), n, int(m), confidence) for v, a, m in rows])
-    ci = ci.reshape(-1, 3)
-    edf, lo, hi = ci[:, 0], ci[:, 1], ci[:, 2]
+    tau = ms / fs_hz
+    use = np.ones(ms.size, dtype=bool)
+    if composition_tau_min_s is not None:
+        use = tau >= composition_tau_min_s * (1 - 1e-12)
+    coef = fit_composition(avar, ms, n, allow_pm=allow_pm, use=use)
+    mean, edf, skew, alpha = mixture_statistics(coef, ms, n)
+    tail = (1.0 - confidence) / 2.0
+    q_lo, q_hi = estimator_quantiles(edf, skew, tail, 1.0 - tail)
+    described = _described(avar, mean, edf, use & np.isfinite(avar) & (avar > 0))
     return AllanResult(
         fs_hz=float(fs_hz),
         n_samples=n,
         m=ms,
-        tau_s=ms / fs_hz,
+        tau_s=tau,
         avar_g2=avar,
         adev_g=np.sqrt(avar),
         n_terms=n + 1 - 2 * ms,
-        alpha=alphas,
+        alpha=alpha,
         edf=edf,
-        ci_low_g=np.sqrt(lo),
-        ci_high_g=np.sqrt(hi),
+        ci_low_g=np.sqrt(avar / q_hi),
+        ci_high_g=np.sqrt(avar / q_lo),
         confidence=confidence,
         grid=grid_name,
-        alpha_lag1=raw,
-        alpha_carried=carried,
+        composition=to_ieee(coef, fs_hz),
+        mixture_avar_g2=mean,
+        composition_tau_min_s=composition_tau_min_s,
+        warnings=_warnings(tau, avar, mean, described, ~use) if ms.size else (),
     )

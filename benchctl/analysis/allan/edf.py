@@ -8,117 +8,16 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import Literal
 
 import numpy as np
 from scipy.stats import chi2
 
+from benchctl.analysis.allan.greenhall import edf_greenhall
+
 TauGridKind = Literal["octave", "decade", "dense"]
-
-
-# ---------------------------------------------------------------------------------------------
-# EDF: Greenhall's general algorithm (Greenhall & Riley 2003, "Uncertainty of stability variances
-# based on finite differences"; NIST SP 1065 §5.2.4) for the overlapping (unmodified) AVAR, d = 2.
-
-_J_MAX = 100
-# Greenhall & Riley 2003 Table 2 (unmodified variance, d = 2): large-r approximation
-# 1/EDF = (a0 - a1/r)/r for alpha = 2 … -2
-_TABLE2_D2: dict[int, tuple[float, float]] = {
-    2: (35.0 / 18.0, 1.0), 1: (790.0, 410.0), 0: (2.0 / 3.0, 1.0 / 3.0),
-    -1: (0.852, 0.375), -2: (1.079, 0.368),
-}
-_TABLE3_D2 = (15.23, 12.0)  # alpha = 1, d = 2: b0 + b1·ln m
-
-
-def _sw(t: np.ndarray, alpha: int) -> np.ndarray:
-    """Generalised autocovariance of the twice-integrated phase (Greenhall eq. 7)."""
-    a = np.abs(t)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        lg = np.where(a > 0, np.log(np.where(a > 0, a, 1.0)), 0.0)
-    if alpha == 2:
-        return -a
-    if alpha == 1:
-        return t**2 * lg
-    if alpha == 0:
-        return a**3
-    if alpha == -1:
-        return t**4 * lg
-    if alpha == -2:
-        return a**5
-    if alpha == -3:
-        return t**6 * lg
-    if alpha == -4:
-        return a**7
-    raise ValueError(f"alpha {alpha} outside -4…2")
-
-
-def _sx(t: np.ndarray, f: float, alpha: int) -> np.ndarray:
-    """Greenhall eq. 8 (``f = inf``: the continuous limit)."""
-    if math.isinf(f):
-        return _sw(t, alpha + 2)
-    return f**2 * (2 * _sw(t, alpha) - _sw(t - 1.0 / f, alpha) - _sw(t + 1.0 / f, alpha))
-
-
-def _sz(t: np.ndarray, f: float, alpha: int) -> np.ndarray:
-    """Greenhall eq. 9 for d = 2 (autocovariance of the second difference at lag t·τ)."""
-    return (
-        6 * _sx(t, f, alpha) - 4 * _sx(t - 1, f, alpha) - 4 * _sx(t + 1, f, alpha)
-        + _sx(t - 2, f, alpha) + _sx(t + 2, f, alpha)
-    )
-
-
-def _basic_sum(j: int, m_terms: float, s: float, f: float, alpha: int) -> float:
-    """Greenhall eq. 10 divided by sz(0)²·M: the reciprocal EDF."""
-    jj = np.arange(1, j, dtype=float)
-    sz0 = float(_sz(np.zeros(1), f, alpha)[0])
-    szj = float(_sz(np.array([j / s]), f, alpha)[0])
-    total = sz0**2 + (1 - j / m_terms) * szj**2
-    total += float(np.sum(2 * (1 - jj / m_terms) * _sz(jj / s, f, alpha) ** 2))
-    return total / (sz0**2 * m_terms)
-
-
-@lru_cache(maxsize=4096)
-def edf_greenhall(alpha: int, n_phase: int, m: int) -> float:
-    """EDF of the overlapping AVAR (d = 2, F = S = m) by Greenhall's algorithm.
-
-    ``alpha`` power-law exponent of the frequency (acceleration) PSD, 2 … -2; ``n_phase`` phase
-    points (samples + 1); ``m`` averaging factor. Cases 2–4 of Greenhall & Riley (2003); the
-    one corner it leaves open (white PM with M/m ≤ 2) uses SP 1065 Table 5.
-    """
-    n = float(n_phase)
-    m_terms = n - 2 * m  # M = 1 + floor(S(N - L)/m), L = m/F + m·d = 1 + 2m
-    if m_terms < 1:
-        return float("nan")
-    r = m_terms / m
-    j = min(m_terms, 3 * m)
-    if alpha <= 0:
-        if j <= _J_MAX:
-            fp = float(m) if 3 * m <= _J_MAX else math.inf
-            inv = _basic_sum(int(j), m_terms, m, fp, alpha)
-        elif r > 3:
-            a0, a1 = _TABLE2_D2[alpha]
-            inv = (a0 - a1 / r) / r
-        else:
-            inv = _basic_sum(_J_MAX, _J_MAX, _J_MAX / r, math.inf, alpha)
-    elif alpha == 1:
-        if j <= _J_MAX:
-            inv = _basic_sum(int(j), m_terms, m, float(m), 1)
-        else:
-            b0, b1 = _TABLE3_D2
-            if r > 3:
-                a0, a1 = _TABLE2_D2[1]
-                inv = (a0 - a1 / r) / (r * (b0 + b1 * math.log(m)) ** 2)
-            else:
-                mp = _J_MAX / r
-                inv = _basic_sum(_J_MAX, _J_MAX, mp, mp, 1) * float(
-                    _sz(np.zeros(1), mp, 1)[0]
-                ) ** 2 / (b0 + b1 * math.log(m)) ** 2
-    else:
-        if math.ceil(r) <= 2:  # not covered by the paper's closed form: SP 1065 Table 5
-            return max(1.0, (n + 1) * (n - 2 * m) / (2 * (n - m)))
-        inv = (70.0 / 36.0 - 1.0 / r) / m_terms  # a0 = C(8,4)/C(4,2)², a1 = d/2
-    return max(1.0, 1.0 / inv)
 
 
 def edf_oavar(alpha: int, n_phase: int, m: int) -> float:
@@ -277,65 +176,144 @@ def avar_covariance(
     return np.einsum("p,q,pqij->ij", c, c, basis)
 
 
+SKEW_NODES = 256
+"""Nodes of the Nyström discretisation of the z covariance used for the skewness."""
+Q_SHAPE_SHARE = 0.01
+"""Largest share of the AVAR the δ kernel Q may carry for the Nyström skewness (which
+cannot represent it) to be used without it."""
+
+
+@dataclass(frozen=True)
+class KernelMoments:
+    """Moments of AVAR(m) (sample units, τ0 = 1) for a mixture c of the unit kernels
+    :data:`KERNELS`: E[AVAR] = c·``mean``, Var[AVAR] = cᵀ ``var`` c (exact sums); third
+    order from the Nyström matrices C_p of the z covariance: tr C³ = Σ c_p c_q c_r
+    ``tr3[p,q,r]``, tr C² = cᵀ ``tr2`` c, over the kernels ``shaped`` (None: the nodes do not
+    resolve the kernels here)."""
+
+    mean: np.ndarray
+    var: np.ndarray
+    tr2: np.ndarray | None
+    tr3: np.ndarray | None
+    shaped: tuple[int, ...]
+
+
 @lru_cache(maxsize=4096)
-def _pure_cumulants(kernel: str, n_samples: int, m: int) -> tuple[float, float, float]:
-    """(mean, variance, standardised skewness) of Σ z_i² for pure noise ``kernel`` (unit
-    coefficient, sample units). Mean and variance exact (see :func:`avar_cov_basis`); the
-    skewness κ3/κ2^1.5 (κ3 = 8 tr C³, C the Toeplitz covariance of z) from C itself when it has
-    ≤ 512 rows, else from its 512-point Nyström discretisation (the kernel is smooth on the
-    scale m ≫ the node spacing where this matters; not used for the δ kernel Q)."""
+def kernel_moments(n_samples: int, m: int) -> KernelMoments:
+    """:class:`KernelMoments` at averaging factor ``m`` for ``n_samples`` samples.
+
+    Mean and variance exact (the sums of :func:`avar_cov_basis` at one τ). The skewness
+    uses the Toeplitz covariance C of the z_i itself when it has ≤ :data:`SKEW_NODES` rows,
+    else its :data:`SKEW_NODES`-point Nyström discretisation where the node spacing is ≤ m/4
+    (≤ 1.5 % error in the skewness, tested; there the EDF is ≤ ≈ 100 and the shape matters);
+    the δ kernel Q takes part only in the exact case."""
     n_terms = n_samples + 1 - 2 * m
-    k, w = _pair_nodes(m, m, n_terms, n_terms, tails=kernel == "B")
-    d = d_lag(kernel, k, m, m)
-    k1 = n_terms * float(d_lag(kernel, np.zeros(1), m, m)[0])
-    k2 = 2.0 * float(np.sum(w * d * d))
-    p = min(n_terms, 512)
+    k, w = _pair_nodes(m, m, n_terms, n_terms, tails=True)
+    d = np.array([d_lag(p, k, m, m) for p in KERNELS])
+    norm = 1.0 / (2.0 * m * m * n_terms)
+    var = 2.0 * ((d * w) @ d.T) * norm**2
+    mean = np.array([float(d_lag(p, np.zeros(1), m, m)[0]) for p in KERNELS]) / (2.0 * m * m)
+    p = min(n_terms, SKEW_NODES)
     h = n_terms / p
-    if kernel == "Q" or h > m / 8.0:  # δ kernel, or nodes too coarse: chi-square skewness
-        return k1, k2, math.sqrt(8.0 * k2 / (2.0 * k1 * k1))
-    lags = h * np.arange(-(p - 1), p, dtype=float) if p < n_terms else np.arange(
-        -(p - 1), p, dtype=float
-    )
-    col = d_lag(kernel, lags, m, m) * (h if p < n_terms else 1.0)
+    if h > m / 4.0:
+        return KernelMoments(mean, var, None, None, ())
+    shaped = tuple(range(len(KERNELS))) if p == n_terms else (1, 2, 3)
+    lags = h * np.arange(-(p - 1), p, dtype=float)
     idx = np.arange(p)
-    c = col[(idx[:, None] - idx[None, :]) + p - 1]
-    tr2 = float(np.sum(c * c))
-    tr3 = float(np.sum((c @ c) * c))
-    skew = 8.0 * tr3 / (2.0 * tr2) ** 1.5
-    return k1, k2, skew
+    ij = (idx[:, None] - idx[None, :]) + p - 1
+    mats = [(d_lag(KERNELS[q], lags, m, m) * h)[ij] for q in shaped]
+    ns = len(shaped)
+    tr2 = np.array([[float(np.sum(a * b)) for b in mats] for a in mats])
+    tr3 = np.zeros((ns, ns, ns))
+    for i, j in itertools.combinations_with_replacement(range(ns), 2):
+        prod = mats[i] @ mats[j]
+        for r in range(ns):
+            v = float(np.sum(prod * mats[r]))
+            for perm in itertools.permutations((i, j, r)):
+                tr3[perm] = v  # symmetric matrices: every order has the same trace
+    return KernelMoments(mean, var, tr2, tr3, shaped)
+
+
+def mixture_moments(c: np.ndarray, n_samples: int, m: int) -> tuple[float, float, float | None]:
+    """(E[AVAR], Var[AVAR], standardised skewness or None) at factor ``m`` for the mixture
+    ``c`` of the unit kernels :data:`KERNELS` (sample units). Skewness None where
+    :func:`kernel_moments` has no shape, or where only the Nyström exists and Q carries more
+    than :data:`Q_SHAPE_SHARE` of the AVAR (a smaller share is left out of the shape)."""
+    km = kernel_moments(int(n_samples), int(m))
+    mean = float(c @ km.mean)
+    var = float(c @ km.var @ c)
+    if km.tr2 is None or km.tr3 is None:
+        return mean, var, None
+    if len(km.shaped) < len(KERNELS) and c[0] * km.mean[0] > Q_SHAPE_SHARE * mean:
+        return mean, var, None
+    cs = c[list(km.shaped)]
+    tr2 = float(cs @ km.tr2 @ cs)
+    if tr2 <= 0:
+        return mean, var, None
+    tr3 = float(np.einsum("p,q,r,pqr->", cs, cs, cs, km.tr3))
+    return mean, var, 8.0 * tr3 / (2.0 * tr2) ** 1.5
+
+
+def estimator_quantiles(
+    edf: np.ndarray, skew: np.ndarray, p_lo: float, p_hi: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Quantiles ``p_lo`` and ``p_hi`` of AVAR_estimate / AVAR_true for estimators with EDF
+    ``edf`` and standardised skewness ``skew`` (arrays over τ): a shifted chi-square
+    a + b·χ²_ν' matching mean 1, variance 2/EDF and the skewness (Pearson 1959; ν' =
+    8/skew²); plain χ²_EDF/EDF where ν' > 1e4 or the shifted ``p_lo`` quantile would not be
+    positive (then both quantiles are plain)."""
+    edf = np.asarray(edf, dtype=float)
+    skew = np.asarray(skew, dtype=float)
+    ok = np.isfinite(skew) & (skew > 0)
+    nu = np.where(ok, 8.0 / np.where(ok, skew, 1.0) ** 2, 1.0)
+    b = np.sqrt(2.0 / edf) / np.sqrt(2.0 * nu)
+    a = 1.0 - b * nu
+    s_lo = a + b * chi2.ppf(p_lo, nu)
+    use = ok & (nu < 1e4) & (s_lo > 0)
+    q_lo = np.where(use, s_lo, chi2.ppf(p_lo, edf) / edf)
+    q_hi = np.where(use, a + b * chi2.ppf(p_hi, nu), chi2.ppf(p_hi, edf) / edf)
+    return q_lo, q_hi
+
+
+def nu_eff(edf: np.ndarray, floor: float) -> np.ndarray:
+    """EDF with a relative systematic AVAR error ``floor`` added in quadrature:
+    ν_eff = 1/(1/ν + f²/2)."""
+    return 1.0 / (1.0 / np.asarray(edf, dtype=float) + floor * floor / 2.0)
+
+
+def chi2_skew(edf: np.ndarray | float) -> np.ndarray:
+    """Skewness √(8/EDF) of χ²_EDF/EDF (the shape used when no other is known)."""
+    return np.sqrt(8.0 / np.asarray(edf, dtype=float))
 
 
 def edf_exact(alpha: int, n_samples: int, m: int) -> float:
-    """EDF 2κ1²/κ2 of the overlapping AVAR for sampled power-law noise ``alpha`` ∈ {2, 0, -1,
-    -2} (exact sum; flicker PM α = 1 uses :func:`edf_greenhall`). Clipped to ≥ 1."""
+    """EDF 2 E[AVAR]²/Var[AVAR] of the overlapping AVAR for sampled power-law noise ``alpha``
+    ∈ {2, 0, -1, -2} (exact sum; flicker PM α = 1 uses :func:`edf_greenhall`). Clipped
+    to ≥ 1."""
     if alpha == 1 or alpha not in _KERNEL_OF_ALPHA:
         return edf_greenhall(int(alpha), n_samples + 1, m)
-    k1, k2, _ = _pure_cumulants(_KERNEL_OF_ALPHA[alpha], int(n_samples), int(m))
-    return max(1.0, 2.0 * k1 * k1 / k2)
+    mean, var, _ = mixture_moments(_unit(alpha), int(n_samples), int(m))
+    return max(1.0, 2.0 * mean * mean / var)
+
+
+def _unit(alpha: int) -> np.ndarray:
+    c = np.zeros(len(KERNELS))
+    c[KERNELS.index(_KERNEL_OF_ALPHA[alpha])] = 1.0
+    return c
 
 
 def avar_ci(
     avar: float, alpha: int, n_samples: int, m: int, confidence: float
 ) -> tuple[float, float, float]:
-    """(EDF, low, high) two-sided AVAR bounds (g²) at ``confidence`` for one estimate.
-
-    The estimator's distribution is approximated by a shifted chi-square a + b·χ²_ν' matching
-    its first three cumulants (Pearson 1959); with skewness unavailable (Q, flicker PM) or
-    ν' > 1e4, plain chi-square on the EDF."""
+    """(EDF, low, high) two-sided AVAR bounds (g²) at ``confidence`` for one estimate of pure
+    power-law noise ``alpha`` (:func:`estimator_quantiles` with the kernel's skewness; plain
+    chi-square for flicker PM and where no skewness is known). Mixtures:
+    :mod:`benchctl.analysis.allan.mixture`."""
     edf = edf_exact(alpha, n_samples, m)
+    skew = None
+    if alpha in _KERNEL_OF_ALPHA:
+        skew = mixture_moments(_unit(alpha), int(n_samples), int(m))[2]
+    s = np.array([chi2_skew(edf) if skew is None else skew])
     tail = (1.0 - confidence) / 2.0
-    skew = 0.0
-    if alpha in _KERNEL_OF_ALPHA and alpha != 1:
-        skew = _pure_cumulants(_KERNEL_OF_ALPHA[alpha], int(n_samples), int(m))[2]
-    if skew > 0 and 8.0 / skew**2 < 1e4:
-        nu = 8.0 / skew**2
-        rel_sd = math.sqrt(2.0 / edf)  # sd of the estimate / its mean
-        b = rel_sd / math.sqrt(2.0 * nu)
-        a = 1.0 - b * nu
-        q_lo = a + b * float(chi2.ppf(tail, nu))
-        q_hi = a + b * float(chi2.ppf(1.0 - tail, nu))
-        if q_lo > 0:
-            return edf, avar / q_hi, avar / q_lo
-    return edf, avar * edf / float(chi2.ppf(1.0 - tail, edf)), avar * edf / float(
-        chi2.ppf(tail, edf)
-    )
+    q_lo, q_hi = estimator_quantiles(np.array([edf]), s, tail, 1.0 - tail)
+    return edf, avar / float(q_hi[0]), avar / float(q_lo[0])

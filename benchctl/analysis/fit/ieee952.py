@@ -23,7 +23,7 @@ systematic floor f (relative AVAR error, independent between τ): ν_eff = 1/(1/
 f = 2 % (:data:`SYSTEMATIC_FLOOR`) unless the model is inadequate (below).
 
 *Envelope*: no term alone may exceed the upper limit of any point of the fit range (excluded
-ones included) at the simultaneous 99 % level (one-sided 1 - 0.01/points, with ν_eff):
+ones included) at the simultaneous 99 % level (one-sided 0.99^(1/points), with ν_eff):
 c_j ≤ min_i hi_i/g_j(τ_i), a bound of the fit. *Contradiction*: a supported term is dropped
 (bounded) when two or more points lie below its 0.1 % quantile and their likelihood-ratio
 statistic exceeds χ²₀.₉₉(points) (:func:`_contradiction`).

@@ -10,11 +10,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import nnls
 from scipy.special import chdtri
 
-from benchctl.analysis.allan.deviation import AllanResult
+from benchctl.analysis.allan.deviation import AllanResult, avar_limits
 from benchctl.analysis.allan.edf import KERNELS, avar_cov_basis
+from benchctl.analysis.allan.gamma import gamma_irls, gamma_loglik
 from benchctl.analysis.fit.model import (
     CONTRADICTION_FLOOR,
     CONTRADICTION_POINT,
@@ -53,12 +53,13 @@ class FitProblem:
 
     def upper(self) -> np.ndarray:
         """Envelope (scaled units): no term alone above the simultaneous upper limit of any
-        point in the fit range (excluded points included), each at the one-sided level
-        1 - :data:`ENVELOPE_RISK`/points with its EDF and the systematic floor,
-        ν_eff = 1/(1/ν + f²/2) — a correct model exceeds one of them in ≤ 1 % of records."""
+        point in the fit range (excluded points included): the data's simultaneous
+        1 - :data:`ENVELOPE_RISK` upper limits (Šidák over the points, chi-square on each
+        point's EDF with the systematic floor: :func:`benchctl.analysis.allan.deviation.
+        avar_limits`) — a correct model exceeds one of them in ≤ 1 % of records."""
         d, edf, g = self.env if self.env is not None else (self.d, self.edf, self.g)
-        nu = 1.0 / (1.0 / edf + self.floor**2 / 2.0)
-        hi = d * nu / chdtri(nu, 1.0 - ENVELOPE_RISK / d.size)  # χ² quantile
+        risk = 1.0 - (1.0 - ENVELOPE_RISK) ** (1.0 / d.size)  # Šidák
+        _, hi = avar_limits(d, edf, risk, self.floor, upper_only=True)
         return np.min(hi[:, None] / g, axis=0)
 
     def mu(self, theta: np.ndarray) -> np.ndarray:
@@ -79,28 +80,6 @@ class FitProblem:
         return cov * np.outer(ratio, ratio) + np.diag((floor * mu) ** 2)
 
 
-def _nnls_box(a: np.ndarray, b: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """min ‖a x - b‖ subject to 0 ≤ x ≤ upper (NNLS, then clamp violators and re-solve)."""
-    fixed = np.zeros(a.shape[1], dtype=bool)
-    x = np.zeros(a.shape[1])
-    for _ in range(a.shape[1] + 1):
-        free = ~fixed
-        rhs = b - a[:, fixed] @ upper[fixed]
-        x_free = nnls(a[:, free], rhs)[0] if free.any() else np.zeros(0)
-        x = np.where(fixed, upper, 0.0)
-        x[free] = x_free
-        over = free & (x > upper)
-        if not over.any():
-            return x
-        fixed |= over
-    return np.minimum(x, upper)
-
-
-def _loglik(d: np.ndarray, mu: np.ndarray, nu: np.ndarray) -> float:
-    """Gamma (scaled chi-square) log-likelihood of AVAR points, constants dropped."""
-    return float(-0.5 * np.sum(nu * (np.log(mu) + d / mu)))
-
-
 def _fit_gamma(
     p: FitProblem,
     active: np.ndarray,
@@ -111,30 +90,18 @@ def _fit_gamma(
     iterations: int = 50,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Maximum-likelihood θ (``active`` terms only, θ ≥ 0 and, when ``bounded``, ≤ the
-    envelope) by Fisher scoring (IRLS) for AVAR_i ~ μ_i·χ²_ν/ν, μ = Σ_j θ_j g_j(τ). ``nu``
-    fixed, or ``None``: ν_i from the model's own covariance plus floor (updated each step);
-    ``weights`` (0…1, robust stage) multiply ν. Returns (θ, ν_eff) (unweighted ν)."""
+    envelope) by Fisher scoring (:func:`benchctl.analysis.allan.gamma.gamma_irls`) for
+    AVAR_i ~ μ_i·χ²_ν/ν, μ = Σ_j θ_j g_j(τ). ``nu`` fixed, or ``None``: ν_i from the model's
+    own covariance plus floor (updated each step); ``weights`` (0…1, robust stage) multiply ν.
+    Returns (θ, ν_eff) (unweighted ν)."""
     upper = p.upper() if bounded else np.full(len(p.names), np.inf)
-    rw = np.ones(p.d.size) if weights is None else weights
-    theta = np.zeros(len(p.names))
-    w0 = rw / p.d  # start: equal relative weights
-    theta[active] = _nnls_box(p.g[:, active] * w0[:, None], rw, upper[active])
-    mu = p.mu(theta)
-    for _ in range(iterations):
-        cur = (nu if nu is not None else _nu_eff(p, theta, floor)) * rw
-        w = np.sqrt(cur / 2.0) / mu
-        new = np.zeros_like(theta)
-        new[active] = _nnls_box(p.g[:, active] * w[:, None], p.d * w, upper[active])
-        ll0 = _loglik(p.d, mu, cur)
-        for _half in range(12):  # step halving keeps the likelihood from decreasing
-            if _loglik(p.d, p.mu(new), cur) >= ll0 - 1e-12 * abs(ll0):
-                break
-            new = 0.5 * (new + theta)
-        done = bool(np.all(np.abs(new - theta) <= 1e-8 * np.abs(theta)))
-        theta, mu = new, p.mu(new)
-        if done:
-            break
-    return theta, (nu if nu is not None else _nu_eff(p, theta, floor))
+
+    def nu_of(theta: np.ndarray) -> np.ndarray:
+        return nu if nu is not None else _nu_eff(p, theta, floor)
+
+    theta = gamma_irls(p.d, p.g, nu_of, active=active, upper=upper, weights=weights,
+                       iterations=iterations)
+    return theta, nu_of(theta)
 
 
 def _nu_eff(p: FitProblem, theta: np.ndarray, floor: float) -> np.ndarray:
@@ -219,7 +186,7 @@ def _lr_stats(p: FitProblem, active: np.ndarray, floor: float
     Rotnitzky–Jewell correction for the correlation the independent-gamma likelihood ignores.
     Returns (θ, ν, Λ*, robust sd of θ)."""
     theta, nu = _fit_gamma(p, active, None, floor)
-    ll = _loglik(p.d, p.mu(theta), nu)
+    ll = gamma_loglik(p.d, p.mu(theta), nu)
     naive, robust = _robust_var(p, theta, nu, floor, active)
     lam = np.zeros(len(p.names))
     sd = np.zeros(len(p.names))
@@ -230,7 +197,7 @@ def _lr_stats(p: FitProblem, active: np.ndarray, floor: float
         without = active.copy()
         without[j] = False
         th0, _ = _fit_gamma(p, without, nu, floor)
-        lr = max(0.0, 2.0 * (ll - _loglik(p.d, p.mu(th0), nu)))
+        lr = max(0.0, 2.0 * (ll - gamma_loglik(p.d, p.mu(th0), nu)))
         lam[j] = min(LR_CLIP, lr * min(1.0, naive[k] / robust[k]) if robust[k] > 0 else lr)
     return theta, nu, lam, sd
 

@@ -11,14 +11,12 @@ import numpy as np
 
 from benchctl.analysis._base import Result
 from benchctl.analysis.allan.deviation import AllanResult
+from benchctl.analysis.allan.mixture import SYSTEMATIC_FLOOR
 
 TERMS: tuple[str, ...] = ("Q", "N", "B", "K", "R")
 UNITS: dict[str, str] = {"Q": "g·s", "N": "g/√Hz", "B": "g", "K": "g/√s", "R": "g/s"}
 _FLICKER = 2.0 * math.log(2.0) / math.pi
 
-SYSTEMATIC_FLOOR = 0.02
-"""Stated minimum systematic relative error of each AVAR point (2 % in AVAR, 1 % in ADEV):
-EDF/kernel approximations; added in quadrature, ν_eff = 1/(1/ν + f²/2)."""
 SUPPORT_THRESHOLD: dict[str, float] = {"Q": 4.0, "N": 4.0, "B": 4.0, "K": 4.0, "R": 4.0}
 """Adjusted likelihood-ratio statistic Λ* a term needs to be *supported* (per term; all 4.0,
 ≈ 2.3 % for the nominal ½χ²₀ + ½χ²₁). Calibration by simulation (300 records each of white and
@@ -29,8 +27,8 @@ GOF_THRESHOLD = 3.0
 describe the data."""
 ENVELOPE_RISK = 0.01
 """Simultaneous risk of the envelope: no term alone may exceed any point's upper limit at the
-one-sided level 1 - 0.01/points (Bonferroni), so a supported term never sits significantly
-above the data (the 68 % limit itself is exceeded by a correct model at ~16 % of points)."""
+one-sided level 0.99^(1/points) (Šidák), so a supported term never sits significantly above
+the data (the 68 % limit itself is exceeded by a correct model at ~16 % of points)."""
 LR_CLIP = 1e9
 """Λ* is reported at most this large (removing a dominant term changes ℓ by ~10³⁰⁰)."""
 CONTRADICTION_RISK = 0.01
