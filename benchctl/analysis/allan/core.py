@@ -15,6 +15,8 @@ from benchctl.analysis._base import DEFAULT_CHUNK, SampleSource, iter_blocks, so
 from benchctl.analysis.allan.kernel import HAVE_NUMBA, phase_numba, ssq
 
 TauGridKind = Literal["octave", "decade", "dense"]
+THREAD_MIN_POINTS = 1 << 18
+"""Phase length below which :func:`oadev_from_phase` uses one thread by default."""
 
 
 def tau_grid(
@@ -84,7 +86,8 @@ def oadev_from_phase(
     """AVAR (g²) at averaging factors ``ms`` from a phase array (see :func:`phase_from_samples`).
 
     With the numba kernel (which releases the GIL) the τ values are spread over ``workers``
-    threads (default: up to 2 CPUs); the numbers do not depend on it.
+    threads (default: up to 2 CPUs, and one for phases shorter than :data:`THREAD_MIN_POINTS`,
+    where starting threads costs more than it saves); the numbers do not depend on it.
     """
     ms = [int(m) for m in ms]
 
@@ -93,6 +96,8 @@ def oadev_from_phase(
         return ssq(x, m, backend) / (2.0 * n) / (m / fs_hz) ** 2 if n > 0 else float("nan")
 
     threads = workers if workers is not None else min(2, os.cpu_count() or 1)
+    if workers is None and x.shape[0] < THREAD_MIN_POINTS:
+        threads = 1
     if threads > 1 and HAVE_NUMBA and backend != "numpy" and len(ms) > 1:
         order = sorted(range(len(ms)), key=lambda k: ms[k])  # similar costs; keep it simple
         with ThreadPoolExecutor(max_workers=threads) as pool:

@@ -13,7 +13,7 @@ from functools import lru_cache
 from typing import Literal
 
 import numpy as np
-from scipy.stats import chi2
+from scipy.special import chdtri
 
 from benchctl.analysis.allan.greenhall import edf_greenhall
 
@@ -268,10 +268,10 @@ def estimator_quantiles(
     nu = np.where(ok, 8.0 / np.where(ok, skew, 1.0) ** 2, 1.0)
     b = np.sqrt(2.0 / edf) / np.sqrt(2.0 * nu)
     a = 1.0 - b * nu
-    s_lo = a + b * chi2.ppf(p_lo, nu)
+    s_lo = a + b * chdtri(nu, 1.0 - p_lo)  # chdtri(ν, 1 - p) is the χ²_ν quantile p
     use = ok & (nu < 1e4) & (s_lo > 0)
-    q_lo = np.where(use, s_lo, chi2.ppf(p_lo, edf) / edf)
-    q_hi = np.where(use, a + b * chi2.ppf(p_hi, nu), chi2.ppf(p_hi, edf) / edf)
+    q_lo = np.where(use, s_lo, chdtri(edf, 1.0 - p_lo) / edf)
+    q_hi = np.where(use, a + b * chdtri(nu, 1.0 - p_hi), chdtri(edf, 1.0 - p_hi) / edf)
     return q_lo, q_hi
 
 
