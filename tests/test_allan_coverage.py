@@ -85,3 +85,29 @@ def test_white_dominated_tau_of_white_plus_walk_is_white() -> None:
         checked += int(white.sum())
     assert checked >= 200 * 9
     assert wrong <= 0.02 * checked, (wrong, checked)
+
+
+MIN_RECORDS = 400  # binomial SE of a 15.9 % tail: 1.8 %
+
+
+@pytest.mark.parametrize("case", ["white", "white+walk", "flicker"])
+def test_adev_minimum_interval_covers_the_true_minimum(case: str) -> None:
+    """The interval of ``AllanResult.minimum`` (nominal 68.3 %, each tail ≤ 15.9 % by
+    construction) misses the smallest true ADEV of the grid below or above in ≤ 15.9 % + 3 SE
+    of 400 records each (measured: white 16.5 % / 0 %, the minimum at the longest τ in 92 % of
+    records; white + walk 8 % / 2 %; flicker 0.5 % / 4 %)."""
+    mix = CASES[case]
+    rng = np.random.default_rng(1990)
+    below = above = 0
+    truth = None
+    for _ in range(MIN_RECORDS):
+        r = allan(mix.sample(N_SAMPLES, rng), 1.0)
+        if truth is None:
+            truth = float(np.sqrt(mix.avar(N_SAMPLES, r.m).min()))
+        mn = r.minimum
+        assert mn is not None and mn.low_g <= mn.adev_g <= mn.high_g
+        below += int(mn.high_g < truth)
+        above += int(mn.low_g > truth)
+    limit = 0.1585 + 3 * 0.018
+    assert above / MIN_RECORDS <= limit and below / MIN_RECORDS <= limit, (above, below)
+    assert 1 - (above + below) / MIN_RECORDS >= 0.683 - 3 * 0.023

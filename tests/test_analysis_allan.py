@@ -212,3 +212,19 @@ def test_flicker_fm_identification() -> None:
         x = phase_from_samples(y[:n], 1.0)
         found += [identify_alpha(x, m) for m in (4, 16, 64)]
     assert found.count(-1) / len(found) >= 0.85
+
+
+def test_adev_minimum_and_its_edge_note() -> None:
+    rng = np.random.default_rng(12)
+    n = 1 << 15
+    white = allan(rng.standard_normal(n), 1.0)  # still falling at the longest τ
+    mn = white.minimum
+    assert mn is not None and mn.at_edge and mn.note is not None and "still falling" in mn.note
+    assert mn.tau_s == white.tau_s[-1] and mn.low_g <= mn.adev_g <= mn.high_g
+    walk = allan(rng.standard_normal(n) + 0.01 * np.cumsum(rng.standard_normal(n)), 1.0)
+    mn = walk.minimum
+    assert mn is not None and not mn.at_edge and mn.note is None
+    k = int(np.argmin(walk.adev_g))
+    assert mn.adev_g == walk.adev_g[k] and mn.low_g <= walk.ci_low_g[k]
+    assert mn.high_g >= walk.ci_high_g[k]  # the simultaneous upper limit is the wider one
+    assert "minimum" in walk.to_dict() and walk.to_dict()["minimum"]["tau_s"] == mn.tau_s

@@ -29,6 +29,7 @@ from scipy.special import chdtri
 from benchctl.analysis._base import DEFAULT_CHUNK, Result, SampleSource
 from benchctl.analysis.allan.core import oadev_from_phase, phase_from_samples, tau_grid
 from benchctl.analysis.allan.edf import estimator_quantiles, nu_eff
+from benchctl.analysis.allan.limits import AdevMinimum, adev_minimum, avar_limits, sidak_risk
 from benchctl.analysis.allan.mixture import (
     SYSTEMATIC_FLOOR,
     fit_composition,
@@ -73,6 +74,7 @@ class AllanResult(Result):
     mixture_avar_g2: np.ndarray = field(default_factory=lambda: np.zeros(0))
     composition_tau_min_s: float | None = None
     warnings: tuple[str, ...] = ()
+    minimum: AdevMinimum | None = None
 
     def band_g(
         self,
@@ -93,28 +95,9 @@ class AllanResult(Result):
         if n == 0:
             return lo, hi
         lo_av, hi_av = avar_limits(self.avar_g2[sel], self.edf[sel],
-                                   1.0 - confidence ** (1.0 / n), floor, upper_only)
+                                   sidak_risk(1.0 - confidence, n), floor, upper_only)
         lo[sel], hi[sel] = np.sqrt(lo_av), np.sqrt(hi_av)
         return lo, hi
-
-
-def avar_limits(
-    avar: np.ndarray, edf: np.ndarray, risk: float, floor: float = 0.0,
-    upper_only: bool = False,
-) -> tuple[np.ndarray, np.ndarray]:
-    """AVAR bounds (g²) of each point at per-point ``risk`` (two-sided: risk/2 a tail;
-    ``upper_only``: the upper limit at one-sided ``risk``, low = 0): chi-square on the EDF
-    with the systematic ``floor`` (:func:`benchctl.analysis.allan.edf.nu_eff`).
-
-    Chi-square, not the three-moment shape of the 68 % intervals: that shape's support starts
-    above zero and understates the lower tail of the estimator beyond ≈ 1 % at EDF < 10
-    (simultaneous 99 % upper limits built on it were exceeded by the true AVAR in 7–10 % of
-    records; on χ² 0.3–0.9 %: docs/analysis/allan.md)."""
-    nu = nu_eff(edf, floor)
-    hi = avar * nu / chdtri(nu, 1.0 - (risk if upper_only else risk / 2.0))
-    if upper_only:
-        return np.zeros_like(avar), hi
-    return avar * nu / chdtri(nu, risk / 2.0), hi
 
 
 def _described(avar: np.ndarray, mean: np.ndarray, edf: np.ndarray,
@@ -186,6 +169,7 @@ def allan(
     tail = (1.0 - confidence) / 2.0
     q_lo, q_hi = estimator_quantiles(edf, skew, tail, 1.0 - tail)
     described = _described(avar, mean, edf, use & np.isfinite(avar) & (avar > 0))
+    ci_low = np.sqrt(avar / q_hi)
     return AllanResult(
         fs_hz=float(fs_hz),
         n_samples=n,
@@ -196,7 +180,7 @@ def allan(
         n_terms=n + 1 - 2 * ms,
         alpha=alpha,
         edf=edf,
-        ci_low_g=np.sqrt(avar / q_hi),
+        ci_low_g=ci_low,
         ci_high_g=np.sqrt(avar / q_lo),
         confidence=confidence,
         grid=grid_name,
@@ -204,4 +188,5 @@ def allan(
         mixture_avar_g2=mean,
         composition_tau_min_s=composition_tau_min_s,
         warnings=_warnings(tau, avar, mean, described, ~use) if ms.size else (),
+        minimum=adev_minimum(tau, avar, ci_low, edf, confidence, where=use),
     )

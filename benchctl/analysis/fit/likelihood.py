@@ -12,9 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import chdtri
 
-from benchctl.analysis.allan.deviation import AllanResult, avar_limits
+from benchctl.analysis.allan.deviation import AllanResult
 from benchctl.analysis.allan.edf import KERNELS, avar_cov_basis
 from benchctl.analysis.allan.gamma import gamma_irls, gamma_loglik
+from benchctl.analysis.allan.limits import avar_limits, sidak_risk
 from benchctl.analysis.fit.model import (
     CONTRADICTION_FLOOR,
     CONTRADICTION_POINT,
@@ -55,11 +56,11 @@ class FitProblem:
         """Envelope (scaled units): no term alone above the simultaneous upper limit of any
         point in the fit range (excluded points included): the data's simultaneous
         1 - :data:`ENVELOPE_RISK` upper limits (Šidák over the points, chi-square on each
-        point's EDF with the systematic floor: :func:`benchctl.analysis.allan.deviation.
+        point's EDF with the systematic floor: :func:`benchctl.analysis.allan.limits.
         avar_limits`) — a correct model exceeds one of them in ≤ 1 % of records."""
         d, edf, g = self.env if self.env is not None else (self.d, self.edf, self.g)
-        risk = 1.0 - (1.0 - ENVELOPE_RISK) ** (1.0 / d.size)  # Šidák
-        _, hi = avar_limits(d, edf, risk, self.floor, upper_only=True)
+        _, hi = avar_limits(d, edf, sidak_risk(ENVELOPE_RISK, d.size), self.floor,
+                            upper_only=True)
         return np.min(hi[:, None] / g, axis=0)
 
     def mu(self, theta: np.ndarray) -> np.ndarray:
