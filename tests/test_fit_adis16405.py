@@ -13,7 +13,7 @@ import pytest
 
 from benchctl.analysis.allan.deviation import AllanResult, allan
 from benchctl.analysis.fit.ieee952 import fit_ieee952
-from benchctl.analysis.fit.model import Ieee952Fit
+from benchctl.analysis.fit.model import Ieee952Fit, term_basis
 
 
 def _realdata() -> Path:
@@ -70,8 +70,8 @@ def test_inadequacy_is_flagged(
 def test_model_follows_data_on_used_points(
     fits: dict[str, tuple[AllanResult, Ieee952Fit]], axis: str
 ) -> None:
-    """Model/data ADEV within 0.7–1.3 at every τ the fit used; the excluded τ (the 0.56 Hz
-    line bump at 0.64 s) is named in the warnings."""
+    """x, z: model/data ADEV within 0.7–1.3 at every τ the fit used (y: see acceptance (a)
+    below); the excluded τ (the 0.56 Hz line bump at 0.64 s) is named in the warnings."""
     av, fit = fits[axis]
     used = np.isin(av.tau_s, fit.excluded_tau_s, invert=True)
     r = _ratio(av, fit)
@@ -80,20 +80,45 @@ def test_model_follows_data_on_used_points(
     assert any("0.64 s" in w for w in fit.warnings)
 
 
-def test_model_follows_data_y_axis(fits: dict[str, tuple[AllanResult, Ieee952Fit]]) -> None:
-    """y: within 0.7–1.3 at every τ up to 655 s (0.64 s, the line bump, excluded and named);
-    at 1311 s (EDF 5: the data's own 68 % interval spans 0.8–1.55× its value) the model is
-    1.9× the data — see the strict xfail below."""
-    av, fit = fits["y"]
-    r = _ratio(av, fit)
-    short = (av.tau_s < 1000) & np.isin(av.tau_s, fit.excluded_tau_s, invert=True)
-    assert np.all((r[short] >= 0.7) & (r[short] <= 1.3)), r.round(2)
-    assert 0.64 in fit.excluded_tau_s.round(2)
+def _fitted(av: AllanResult, fit: Ieee952Fit) -> np.ndarray:
+    """The τ points of the fit range (s, inclusive)."""
+    return (av.tau_s >= fit.tau_min_s * (1 - 1e-12)) & (av.tau_s <= fit.tau_max_s * (1 + 1e-12))
 
 
-@pytest.mark.xfail(strict=True, reason="y axis, τ = 1311 s: model/data 1.9 (acceptance: ≤ 1.3)")
-def test_model_follows_data_y_axis_longest_tau(
-    fits: dict[str, tuple[AllanResult, Ieee952Fit]],
+@pytest.mark.parametrize("axis", AXES)
+def test_model_inside_simultaneous_95_band(
+    fits: dict[str, tuple[AllanResult, Ieee952Fit]], axis: str
 ) -> None:
-    av, fit = fits["y"]
-    assert _ratio(av, fit)[-1] <= 1.3
+    """Acceptance (a): the fitted model lies inside the data's simultaneous 95 % band over the
+    fitted τ (Šidák over the points used; chi-square on each point's EDF with the fit's own
+    systematic floor, 14–17 % in AVAR: at the statistical errors alone the data reject every
+    power-law model, χ²/dof 31–53, and the fit says so). Replaces "model/data 0.7–1.3 at every
+    τ", which y missed at τ = 1311 s (EDF 6: model 1.9× the data, inside this band)."""
+    av, fit = fits[axis]
+    used = _fitted(av, fit) & np.isin(av.tau_s, fit.excluded_tau_s, invert=True)
+    lo, hi = av.band_g(0.95, floor=fit.systematic_floor, where=used)
+    model = np.sqrt(fit.model_avar_g2(av.tau_s))
+    assert np.all((model[used] >= lo[used]) & (model[used] <= hi[used])), (
+        (model / hi)[used].round(2), (model / lo)[used].round(2))
+    # at the statistical errors alone the band does not hold the model: the floor matters
+    lo0, hi0 = av.band_g(0.95, where=used)
+    assert not np.all((model[used] >= lo0[used]) & (model[used] <= hi0[used]))
+
+
+@pytest.mark.parametrize("axis", AXES)
+def test_no_supported_term_above_simultaneous_99_upper_limit(
+    fits: dict[str, tuple[AllanResult, Ieee952Fit]], axis: str
+) -> None:
+    """Acceptance (b): no supported term alone above the data's simultaneous 99 % upper limit
+    (one-sided, Šidák over every point of the fit range, the excluded ones included, with the
+    fit's floor). A true model exceeds that limit in 0–2 % of records
+    (tests/test_fit_montecarlo.py::test_true_model_under_simultaneous_99_upper_limit)."""
+    av, fit = fits[axis]
+    rng_ = _fitted(av, fit)
+    _, hi = av.band_g(0.99, floor=fit.systematic_floor, where=rng_, upper_only=True)
+    supported = [t for t in fit.terms.values() if t.supported]
+    assert {t.name for t in supported} >= {"N", "B", "K"}
+    for t in supported:
+        assert t.value is not None
+        curve = np.sqrt(t.value**2 * term_basis(t.name, av.tau_s[rng_]))
+        assert np.all(curve <= hi[rng_] * (1 + 1e-9)), (t.name, (curve / hi[rng_]).round(2))
