@@ -115,3 +115,19 @@ def test_spectral_line_flags_the_model() -> None:
     assert any("left out of the fit" in w for w in f.warnings)
     # the bump is what was left out: τ within a factor 4 of the half period (1 s)
     assert np.all((f.excluded_tau_s > 0.25) & (f.excluded_tau_s < 4.0)), f.excluded_tau_s
+
+
+def test_bench_poly_negative_coefficients_are_flagged() -> None:
+    """Issue 19: OLS on ADEV of white noise gives negative coefficients (noise levels cannot
+    be negative); each one is named in ``warnings`` (main: warnings always empty)."""
+    rng = np.random.default_rng(21)
+    f = fit_bench_poly(allan(300e-6 * rng.standard_normal(1 << 18), FS))
+    coef = (f.a1_g_s2, f.a2_g_s, f.a3_g, f.a4_g_per_s, f.a5_g_per_s2)
+    negative = [i + 1 for i, v in enumerate(coef) if v < 0]
+    assert negative  # the case is meaningful
+    for i in negative:
+        assert any(w.startswith(f"bench model coefficient a{i} = -") for w in f.warnings)
+    assert len([w for w in f.warnings if "is negative" in w]) == len(negative)
+    tau = np.array([f.tau_min_s, f.tau_max_s])
+    positive = np.all(f.model_adev_g(np.geomspace(*tau, 50)) > 0)
+    assert positive or any("not positive" in w for w in f.warnings)

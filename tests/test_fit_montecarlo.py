@@ -18,7 +18,7 @@ from scipy.stats import chi2
 
 from benchctl.analysis.allan.deviation import AllanResult, allan
 from benchctl.analysis.fit.ieee952 import fit_ieee952
-from benchctl.analysis.fit.model import Ieee952Fit, term_basis
+from benchctl.analysis.fit.model import SYSTEMATIC_FLOOR, Ieee952Fit, term_basis
 
 pytestmark = pytest.mark.slow
 
@@ -184,3 +184,29 @@ def test_recovery_independent_generator(b_g: float, k_g: float) -> None:
                 assert t[name].supported, (seed, name)
                 assert t[name].value == pytest.approx(true, rel=0.15 if name == "B" else 0.20)
         assert fit.model_adequate and not fit.warnings
+
+
+ENVELOPE_RECORDS = 400  # binomial SE of a 1 % rate: 0.5 %
+
+
+@pytest.mark.parametrize("case", ["white", "white+walk", "white+flicker+walk"])
+def test_true_model_under_simultaneous_99_upper_limit(case: str) -> None:
+    """Acceptance (b) restated: the data's simultaneous 99 % upper limit (one-sided, Šidák
+    over every τ of the octave grid, chi-square on each point's EDF with the stated 2 %
+    floor) lies below the generator's exact AVAR — and so below some true term — in ≤ 2 % of
+    400 records (nominal 1 %, SE 0.5 %). The fit's envelope is this limit."""
+    from tests.noise_gen import Mixture
+
+    mix = {"white": Mixture(white=1.0), "white+walk": Mixture(white=1.0, walk=0.01),
+           "white+flicker+walk": Mixture(white=1.0, flicker=0.1, walk=0.005)}[case]
+    rng = np.random.default_rng(19_000 + len(case))
+    n = 8192
+    exceeded = 0
+    truth = None
+    for _ in range(ENVELOPE_RECORDS):
+        av = allan(mix.sample(n, rng), 1.0)
+        if truth is None:
+            truth = mix.avar(n, av.m)
+        _, hi = av.band_g(0.99, floor=SYSTEMATIC_FLOOR, upper_only=True)
+        exceeded += int(np.any(np.sqrt(truth) > hi))
+    assert exceeded <= 0.02 * ENVELOPE_RECORDS, exceeded

@@ -163,7 +163,8 @@ def _warnings(full: FitProblem, p: FitProblem, theta: np.ndarray, keep: np.ndarr
 class BenchPolyFit(Result):
     """σ(τ) = a1 τ⁻² + a2 τ⁻¹ + a3 + a4 τ + a5 τ² (OLS on ADEV). Units: a1 g·s², a2 g·s,
     a3 g, a4 g/s, a5 g/s²; ``rms_residual_g`` of the ADEV fit; ``warnings`` human-readable
-    caveats of the fit (one sentence each) for the report."""
+    caveats of the fit (one sentence each) for the report: every negative coefficient, and
+    τ where the fitted ADEV is not positive."""
 
     a1_g_s2: float
     a2_g_s: float
@@ -199,4 +200,22 @@ def fit_bench_poly(
         a1_g_s2=float(a[0]), a2_g_s=float(a[1]), a3_g=float(a[2]), a4_g_per_s=float(a[3]),
         a5_g_per_s2=float(a[4]), rms_residual_g=rms, tau_min_s=float(tau.min()),
         tau_max_s=float(tau.max()), n_points=int(tau.size),
+        warnings=_bench_warnings(a, tau, X @ a),
     )
+
+
+_BENCH_UNITS = ("g·s²", "g·s", "g", "g/s", "g/s²")
+
+
+def _bench_warnings(a: np.ndarray, tau: np.ndarray, model: np.ndarray) -> tuple[str, ...]:
+    """One sentence per negative coefficient (a noise term cannot be negative: the polynomial
+    then only follows the curve, its coefficients are not noise levels) and one when the
+    fitted ADEV itself is not positive at some τ of the fit range."""
+    out = [f"bench model coefficient a{i + 1} = {v:.3g} {_BENCH_UNITS[i]} is negative: the "
+           "polynomial follows the ADEV curve but its coefficients are not noise levels"
+           for i, v in enumerate(a) if v < 0]
+    bad = tau[model <= 0]
+    if bad.size:
+        out.append("the bench model's ADEV is not positive at tau = "
+                   + ", ".join(f"{t:g} s" for t in bad))
+    return tuple(out)
