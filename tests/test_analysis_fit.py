@@ -131,3 +131,25 @@ def test_bench_poly_negative_coefficients_are_flagged() -> None:
     tau = np.array([f.tau_min_s, f.tau_max_s])
     positive = np.all(f.model_adev_g(np.geomspace(*tau, 50)) > 0)
     assert positive or any("not positive" in w for w in f.warnings)
+
+
+def test_contradicted_term_is_named_in_the_warnings() -> None:
+    """A record whose AVAR is lifted 9× over 0.02–0.64 s (torn-read-like content) and white
+    elsewhere: the only supported term, N, alone lies far above the data at the white τ; it is
+    kept at the largest value those points allow and the warnings say so (main: only the
+    χ²/dof sentence, the reduced N shown as a plain supported value)."""
+    fs = 100.0
+    y = 300e-6 * np.random.default_rng(3).standard_normal(1 << 13)
+    av = allan(y, fs)
+    lifted = np.where((av.tau_s >= 0.02) & (av.tau_s <= 0.7), 9.0, 1.0) * av.avar_g2
+    object.__setattr__(av, "avar_g2", lifted)
+    object.__setattr__(av, "adev_g", np.sqrt(lifted))
+    f = fit_ieee952(av)
+    assert not f.model_adequate
+    said = [w for w in f.warnings if "alone lies far above the data" in w]
+    assert len(said) == 1 and said[0].startswith("N = ") and "kept at N = " in said[0]
+    assert "1.28 s" in said[0] and "0.32 s" not in said[0]  # the white τ, not the lifted ones
+    n = f.terms["N"]
+    assert n.supported and n.value is not None
+    n_true = 300e-6 / math.sqrt(fs)  # g/√Hz
+    assert n_true < n.value < 2.0 * n_true  # reduced towards the white τ, not the lifted ones

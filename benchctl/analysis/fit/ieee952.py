@@ -63,6 +63,7 @@ import numpy as np
 from benchctl.analysis._base import Result
 from benchctl.analysis.allan.deviation import AllanResult
 from benchctl.analysis.fit.likelihood import (
+    Contradicted,
     FitProblem,
     adequacy,
     backward_eliminate,
@@ -98,7 +99,7 @@ def fit_ieee952(
     full = make_problem(allan, sel, names)
     p, keep, floor = adequacy(full)
     p.floor = floor
-    theta, lam, sd_final, info = backward_eliminate(p, floor)
+    theta, lam, sd_final, info, contradicted = backward_eliminate(p, floor)
     n_free = int(np.count_nonzero(theta))
     gof = chi2_per_dof_of(p, theta, SYSTEMATIC_FLOOR, n_free)
     upper = p.upper()
@@ -118,8 +119,29 @@ def fit_ieee952(
         model_adequate=adequate,
         systematic_floor=floor,
         excluded_tau_s=excluded,
-        warnings=_warnings(full, p, theta, keep, gof, floor),
+        warnings=_warnings(full, p, theta, keep, gof, floor)
+        + _contradiction_warnings(names, contradicted, theta, p.scale),
     )
+
+
+def _contradiction_warnings(names: list[str], contradicted: Contradicted, theta: np.ndarray,
+                            scale: np.ndarray) -> tuple[str, ...]:
+    """One sentence per term the data contradicted (the term alone lies far above two or more
+    points): it was bounded, or, the last term left, kept at its largest uncontradicted
+    value."""
+    out = []
+    for j, (th, tau, kept) in sorted(contradicted.items()):
+        name = names[j]
+        pts = ", ".join(f"{t:g} s" for t in tau)
+        first = (f"{name} = {math.sqrt(max(th, 0.0) * float(scale[j])):.3g} {UNITS[name]} "
+                 f"alone lies far above the data at tau = {pts}")
+        if kept:
+            kept_at = math.sqrt(max(float(theta[j]), 0.0) * float(scale[j]))
+            out.append(f"{first}: it is the only term left and was kept at {name} = "
+                       f"{kept_at:.3g} {UNITS[name]}, the largest value those points allow")
+        else:
+            out.append(f"{first}: it is reported as a bound, not supported")
+    return tuple(out)
 
 
 def _term(j: int, name: str, theta: np.ndarray, sd: np.ndarray, lam: np.ndarray,

@@ -44,13 +44,15 @@ class FitProblem:
     basis: np.ndarray  # covariance basis (kernels, kernels, points, points), g⁴ per unit²
     floor: float = SYSTEMATIC_FLOOR  # systematic floor of the envelope
     env: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (d, edf, g) of all points
+    env_tau: np.ndarray | None = None  # τ (s) of the points of ``env``
 
     def subset(self, keep: np.ndarray) -> FitProblem:
         """The kept points; the envelope still uses every point of the fit range."""
         return FitProblem(self.names, self.tau[keep], self.d[keep], self.edf[keep],
                         self.g[keep], self.scale, self.kernel_c,
                         self.basis[:, :, keep][:, :, :, keep], self.floor,
-                        self.env if self.env is not None else (self.d, self.edf, self.g))
+                        self.env if self.env is not None else (self.d, self.edf, self.g),
+                        self.env_tau if self.env_tau is not None else self.tau)
 
     def upper(self) -> np.ndarray:
         """Envelope (scaled units): no term alone above the simultaneous upper limit of any
@@ -203,6 +205,16 @@ def _lr_stats(p: FitProblem, active: np.ndarray, floor: float
     return theta, nu, lam, sd
 
 
+def _gross(p: FitProblem, j: int, theta_j: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(mask of the fit range's points below term ``j`` alone's 0.1 % quantile, r, ν) at
+    scaled coefficient ``theta_j`` (see :func:`_contradiction`)."""
+    d, edf, g = p.env if p.env is not None else (p.d, p.edf, p.g)
+    f = min(p.floor, CONTRADICTION_FLOOR)
+    nu = 1.0 / (1.0 / edf + f * f / 2.0)
+    r = d / np.maximum(theta_j * g[:, j], 1e-300)
+    return r < chdtri(nu, 1.0 - CONTRADICTION_POINT) / nu, r, nu
+
+
 def _contradiction(p: FitProblem, j: int, theta_j: float) -> float:
     """Joint evidence that term ``j`` alone (scaled coefficient ``theta_j``) sits above the data:
     Σ_i ν_i (r_i - 1 - ln r_i) over the points of the fit range (excluded ones included) where
@@ -212,14 +224,16 @@ def _contradiction(p: FitProblem, j: int, theta_j: float) -> float:
     (statistical residuals of a dominant term do not count; they are the fit's χ²). ν_i: the
     point's EDF with the fit's floor, at most :data:`CONTRADICTION_FLOOR` (excess power
     elsewhere must not hide points that lie far below a term)."""
-    d, edf, g = p.env if p.env is not None else (p.d, p.edf, p.g)
-    f = min(p.floor, CONTRADICTION_FLOOR)
-    nu = 1.0 / (1.0 / edf + f * f / 2.0)
-    r = d / np.maximum(theta_j * g[:, j], 1e-300)
-    gross = r < chdtri(nu, 1.0 - CONTRADICTION_POINT) / nu  # below the term's 0.1 % quantile
+    gross, r, nu = _gross(p, j, theta_j)
     if np.count_nonzero(gross) < 2:  # one extreme point alone is a fluctuation, not a verdict
         return 0.0
     return float(np.sum(np.where(gross, nu * (r - 1.0 - np.log(r)), 0.0)))
+
+
+def contradicting_tau(p: FitProblem, j: int, theta_j: float) -> np.ndarray:
+    """τ (s) of the points that contradict term ``j`` at scaled coefficient ``theta_j``."""
+    tau = p.env_tau if p.env_tau is not None else p.tau
+    return tau[_gross(p, j, theta_j)[0]]
 
 
 def _contradiction_limit(p: FitProblem) -> float:
@@ -238,23 +252,30 @@ def _largest_uncontradicted(p: FitProblem, j: int, theta_j: float) -> float:
     return lo
 
 
+Contradicted = dict[int, tuple[float, np.ndarray, bool]]
+"""Per contradicted term index: (scaled coefficient when it was found contradicted, τ in s
+of the points that contradicted it, True when it was the last term and was kept reduced)."""
+
+
 def backward_eliminate(
     p: FitProblem, floor: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[int, tuple[float, float, float]]]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[int, tuple[float, float, float]],
+           Contradicted]:
     """Backward elimination: drop the term furthest below its :data:`SUPPORT_THRESHOLD` and
     refit, until every remaining term passes; then a passing term that the data contradict
     (:func:`_contradiction` above the 1 % limit) is dropped too, with the largest
     uncontradicted value as its bound, and the rest refitted (a contradicted last term is kept
-    at its largest uncontradicted value). Returns the final (θ, Λ*, 1σ of θ) and, per dropped
-    term index, (θ, 1σ, Λ*) defining its upper bound θ + 2σ."""
+    at its largest uncontradicted value). Returns the final (θ, Λ*, 1σ of θ), per dropped
+    term index (θ, 1σ, Λ*) defining its upper bound θ + 2σ, and the contradicted terms."""
     active = np.ones(len(p.names), dtype=bool)
     dropped: dict[int, tuple[float, float, float]] = {}
+    contradicted: Contradicted = {}
     limit = _contradiction_limit(p)
     while True:
         theta, _nu, lam, sd = _lr_stats(p, active, floor)
         idx = np.flatnonzero(active)
         if idx.size == 0:
-            return theta, lam, sd, dropped
+            return theta, lam, sd, dropped, contradicted
         margin = np.array([lam[j] / SUPPORT_THRESHOLD[p.names[j]] for j in idx])
         j = int(idx[np.argmin(margin)])
         if margin.min() < 1.0:
@@ -263,12 +284,14 @@ def backward_eliminate(
             continue
         contra = np.array([_contradiction(p, int(k), float(theta[k])) for k in idx])
         if contra.max() <= limit:
-            return theta, lam, sd, dropped
+            return theta, lam, sd, dropped, contradicted
         j = int(idx[np.argmax(contra)])
+        contradicted[j] = (float(theta[j]), contradicting_tau(p, j, float(theta[j])),
+                           bool(idx.size == 1))
         if idx.size == 1:  # the last term stays, reduced to its largest uncontradicted value
             theta[j] = _largest_uncontradicted(p, j, float(theta[j]))
             sd[j] = min(sd[j], theta[j])
-            return theta, lam, sd, dropped
+            return theta, lam, sd, dropped, contradicted
         dropped[j] = (_largest_uncontradicted(p, j, float(theta[j])), 0.0, float(lam[j]))
         active[j] = False
 
