@@ -228,3 +228,31 @@ def test_adev_minimum_and_its_edge_note() -> None:
     assert mn.adev_g == walk.adev_g[k] and mn.low_g <= walk.ci_low_g[k]
     assert mn.high_g >= walk.ci_high_g[k]  # the simultaneous upper limit is the wider one
     assert "minimum" in walk.to_dict() and walk.to_dict()["minimum"]["tau_s"] == mn.tau_s
+
+
+def _exact_skew(c: np.ndarray, n_samples: int, m: int) -> float:
+    """8 tr C³ / (2 tr C²)^1.5 from the full Toeplitz covariance C of the z_i."""
+    from benchctl.analysis.allan.edf import KERNELS, d_lag
+
+    nt = n_samples + 1 - 2 * m
+    lags = np.arange(-(nt - 1), nt, dtype=float)
+    col = sum(ci * d_lag(k, lags, m, m) for ci, k in zip(c, KERNELS, strict=True) if ci)
+    idx = np.arange(nt)
+    cm = col[(idx[:, None] - idx[None, :]) + nt - 1]
+    return float(8 * np.sum((cm @ cm) * cm) / (2 * np.sum(cm * cm)) ** 1.5)
+
+
+def test_nystrom_skewness_of_mixtures() -> None:
+    # the interval shape of a mixture: its Nyström skewness (node spacing ≤ m/4) within 1.6 %
+    # of the full-matrix value (2049 second differences; measured ≤ 1.51 %, white FM, m = 32)
+    from benchctl.analysis.allan.edf import mixture_moments
+
+    for m in (32, 64):
+        n = 2048 + 2 * m - 1
+        for c in ([0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [0, 1, 0.5, 0.01], [0, 1, 0, 0.02]):
+            cv = np.array(c, dtype=float)
+            got = mixture_moments(cv, n, m)[2]
+            assert got is not None
+            assert got == pytest.approx(_exact_skew(cv, n, m), rel=0.016), (m, c)
+    # nodes too coarse (spacing 8 > m/4): no Nyström shape, the chi-square one is used
+    assert mixture_moments(np.array([0, 1.0, 0, 0]), 2048 + 31, 16)[2] is None

@@ -205,8 +205,9 @@ def kernel_moments(n_samples: int, m: int) -> KernelMoments:
     Mean and variance exact (the sums of :func:`avar_cov_basis` at one τ). The skewness
     uses the Toeplitz covariance C of the z_i itself when it has ≤ :data:`SKEW_NODES` rows,
     else its :data:`SKEW_NODES`-point Nyström discretisation where the node spacing is ≤ m/4
-    (≤ 1.5 % error in the skewness, tested; there the EDF is ≤ ≈ 100 and the shape matters);
-    the δ kernel Q takes part only in the exact case."""
+    (≤ 1.6 % error in the skewness against the full matrix, tests/test_analysis_allan.py;
+    there the EDF is ≤ ≈ 100 and the shape matters); the δ kernel Q takes part only in the
+    exact case."""
     n_terms = n_samples + 1 - 2 * m
     k, w = _pair_nodes(m, m, n_terms, n_terms, tails=True)
     d = np.array([d_lag(p, k, m, m) for p in KERNELS])
