@@ -172,7 +172,7 @@ def test_spectral_line_is_not_classed_as_pm() -> None:
     ms = tau_grid(n)
     raw = [identify_alpha(x, int(m)) for m in ms]
     assert any(a is not None and a >= 1 for a in raw)
-    # … but the AVAR does not fall as τ⁻² on both sides, so the EDF stays a frequency type
+    # … but the noise mixture behind the intervals gives the line's bump no white-PM share
     r = allan(y, 100.0)
     assert set(r.alpha.tolist()) <= {0, -1, -2}
     assert np.all(np.isfinite(r.edf)) and r.edf.max() < 2 * r.n_samples

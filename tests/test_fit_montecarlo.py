@@ -1,8 +1,9 @@
-"""Monte-Carlo acceptance of the Allan confidence intervals and of the IEEE 952 fit.
+"""Monte-Carlo acceptance of the IEEE 952 fit and of the simultaneous limits it uses (the
+Allan intervals' coverage: tests/test_allan_coverage.py).
 
 Every record is generated here with numpy (white: normal; random walk: cumsum; flicker FM:
-Kasdin–Walter fractional integration (1 - B)^(-1/2) by FFT convolution), never with
-benchctl.sim, and every expected value is computed here from the generator itself. Seeds are
+Kasdin–Walter fractional integration (1 - B)^(-1/2) by FFT convolution, tests/noise_gen.py),
+never with benchctl.sim, and every expected value is computed from the generator itself. Seeds are
 fixed (results reproducible) and differ from the seeds used to calibrate the fit's thresholds
 (docs/analysis/fit.md). Tolerances are statistical: binomial standard errors are stated at each
 assertion.
@@ -19,84 +20,9 @@ from scipy.stats import chi2
 from benchctl.analysis.allan.deviation import AllanResult, allan
 from benchctl.analysis.fit.ieee952 import fit_ieee952
 from benchctl.analysis.fit.model import SYSTEMATIC_FLOOR, Ieee952Fit, term_basis
+from tests.noise_gen import Mixture, flicker
 
 pytestmark = pytest.mark.slow
-
-COVERAGE_SAMPLES = 8192  # octave grid m = 1 … 2048 (12 τ)
-COVERAGE_RECORDS = 2000  # per noise type; binomial SE at 68.3 %: √(.683·.317/2000) = 1.04 %
-
-
-def _kw_filter(n: int, alpha: int) -> np.ndarray:
-    """Impulse response of (1 - B)^(-alpha'/2) giving a frequency PSD ∝ f^alpha (Kasdin 1995)."""
-    h = np.ones(n)
-    k = np.arange(1, n)
-    h[1:] = np.cumprod((k - 1 - alpha / 2.0) / k)
-    return h
-
-
-def _convolve(h: np.ndarray, w: np.ndarray) -> np.ndarray:
-    size = 1 << math.ceil(math.log2(2 * h.size))
-    return np.fft.irfft(np.fft.rfft(h, size) * np.fft.rfft(w, size), size)[: h.size]
-
-
-def _flicker(n: int, rng: np.random.Generator) -> np.ndarray:
-    """Flicker FM with IEEE coefficient B = 1: one-sided PSD ≈ 1/(πf) → AVAR → 2 ln 2/π."""
-    return _convolve(_kw_filter(n, -1), rng.standard_normal(n))
-
-
-def _expected_avar(h: np.ndarray, ms: np.ndarray) -> np.ndarray:
-    """Exact E[overlapping AVAR] (fs = 1) of y = h * w (w unit white, y_k = Σ_{j≤k} h_{k-j} w_j).
-
-    z_i = Σ_{k=i+m}^{i+2m-1} y_k - Σ_{k=i}^{i+m-1} y_k = Σ_j F(i - j) w_j with F built from the
-    cumulative sums of h, so E Σ_i z_i² = Σ_u F(u)² #{i ≥ u} (O(N) per m)."""
-    n = h.size
-    hc = np.concatenate(([0.0], np.cumsum(h)))
-
-    def cum(u: np.ndarray) -> np.ndarray:
-        return np.where(u < 0, 0.0, hc[np.clip(u, -1, n - 1) + 1])
-
-    out = []
-    for m in ms:
-        terms = n + 1 - 2 * int(m)
-        u = np.arange(-2 * int(m) + 1, terms)
-        f = cum(u + 2 * m - 1) - 2 * cum(u + m - 1) + cum(u - 1)
-        out.append(float(np.sum(f * f * (terms - np.maximum(u, 0)))) / (2.0 * m * m * terms))
-    return np.array(out)
-
-
-def _coverage(alpha: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    rng = np.random.default_rng(seed)
-    n = COVERAGE_SAMPLES
-    h = _kw_filter(n, alpha)
-    inside = None
-    alphas = []
-    ms = None
-    for _ in range(COVERAGE_RECORDS):
-        w = rng.standard_normal(n)
-        y = w if alpha == 0 else np.cumsum(w) if alpha == -2 else _convolve(h, w)
-        r = allan(y, 1.0)
-        if inside is None:
-            inside = np.zeros(r.m.size)
-            ms = r.m
-            truth = _expected_avar(h, r.m)
-        lo, hi = r.ci_low_g**2, r.ci_high_g**2
-        inside += (lo <= truth) & (truth <= hi)
-        alphas.append(r.alpha)
-    assert inside is not None and ms is not None
-    return ms, inside / COVERAGE_RECORDS, np.mean(alphas, axis=0)
-
-
-@pytest.mark.parametrize(("alpha", "seed"), [(0, 101), (-1, 102), (-2, 103)])
-def test_ci_coverage_every_tau(alpha: int, seed: int) -> None:
-    """68.3 % intervals cover the generator's exact AVAR 68.3 % ± 4 % at every τ (m = 1 … N/4).
-
-    2000 records → binomial SE 1.04 %, so ±4 % is 3.8 SE (≈ 1e-4 chance per τ for a correct
-    interval; 36 τ×noise checks)."""
-    ms, cov, mean_alpha = _coverage(alpha, seed)
-    assert np.all(np.abs(cov - 0.683) <= 0.04), dict(zip(ms.tolist(), cov.round(3), strict=True))
-    # the identification picks the generator's type while ≥ 32 averages exist (m ≤ 256)
-    assert np.all(np.abs(mean_alpha[ms <= 128] - alpha) < 0.05), mean_alpha
-
 
 # ---------------------------------------------------------------------------------------------
 # IEEE 952 fit: calibration of "supported", envelope, recovery
@@ -113,7 +39,7 @@ def _record(hours: float, fs: float, rng: np.random.Generator, *, n_g: float = N
     n = int(hours * 3600 * fs)
     y = n_g * math.sqrt(fs) * rng.standard_normal(n)
     if b_g:
-        y += b_g * _flicker(n, rng)
+        y += b_g * flicker(n, rng)
     if k_g:
         y += k_g / math.sqrt(fs) * np.cumsum(rng.standard_normal(n))
     return y
@@ -195,8 +121,6 @@ def test_true_model_under_simultaneous_99_upper_limit(case: str) -> None:
     over every τ of the octave grid, chi-square on each point's EDF with the stated 2 %
     floor) lies below the generator's exact AVAR — and so below some true term — in ≤ 2 % of
     400 records (nominal 1 %, SE 0.5 %). The fit's envelope is this limit."""
-    from tests.noise_gen import Mixture
-
     mix = {"white": Mixture(white=1.0), "white+walk": Mixture(white=1.0, walk=0.01),
            "white+flicker+walk": Mixture(white=1.0, flicker=0.1, walk=0.005)}[case]
     rng = np.random.default_rng(19_000 + len(case))

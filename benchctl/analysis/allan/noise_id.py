@@ -1,7 +1,7 @@
-"""Noise-type identification for the Allan variance: the lag-1 autocorrelation method
-(Riley & Greenhall 2004) on detrended τ-averages, restricted to the power-law types that
-acceleration data allow (α = 0, −1, −2; PM types only when the AVAR slope justifies them);
-see :mod:`benchctl.analysis.allan.deviation`.
+"""Noise-type identification at one τ by the lag-1 autocorrelation method (Riley & Greenhall
+2004) on detrended τ-averages. Not used for the Allan intervals: it reads one type per τ and
+is fooled by mixtures (white + random walk read as flicker where white carries > 97 % of the
+AVAR); the intervals use the noise mixture of :mod:`benchctl.analysis.allan.mixture`.
 """
 
 from __future__ import annotations
@@ -11,7 +11,6 @@ from typing import Literal
 
 import numpy as np
 
-from benchctl.analysis.allan.core import oadev_from_phase
 from benchctl.analysis.allan.edf import d_lag
 
 TauGridKind = Literal["octave", "decade", "dense"]
@@ -92,9 +91,8 @@ def identify_alpha(
 
     d = 0 (no differencing needed): α = round(α̂) ∈ {0, 1, 2}; d = 1: flicker FM (-1) or
     random-walk FM (-2) split at the theoretical midpoint :func:`_d1_boundary`; d = 2: -2 (the
-    AVAR of steeper noise is outside this model). This is the raw identification; :func:`allan`
-    accepts PM (+1/+2) only when justified (:func:`noise_alpha`). ``None`` when fewer than
-    ``min_points`` averages exist.
+    AVAR of steeper noise is outside this model). ``None`` when fewer than ``min_points``
+    averages exist.
     """
     out = _lag1(x, m, min_points, max_points)
     return None if out is None else _round_alpha(out[0], out[1], m)
@@ -106,37 +104,3 @@ def _round_alpha(p: float, d: int, m: int) -> int:
     if d == 1:
         return -1 if p > _d1_boundary(int(m)) else -2
     return -2
-
-
-FM_ALPHAS: tuple[int, ...] = (0, -1, -2)
-PM_SLOPE_MAX = -1.5  # log2 AVAR(2m)/AVAR(m) at or below which a PM identification is accepted
-
-
-def _pm_justified(x: np.ndarray, fs_hz: float, m: int, backend: str) -> bool:
-    """White/flicker PM (AVAR ∝ τ⁻²) is accepted only when the AVAR falls at least as fast as
-    τ^-1.5 over the octave on *both* sides of ``m`` (m/2→m→2m; for m = 1: m→2m→4m): a spectral
-    line also makes the lag-1 ACF negative but gives a bump, not a τ⁻² slope."""
-    ms = np.array([max(m // 2, 1), m, 2 * m] if m > 1 else [1, 2, 4], dtype=np.int64)
-    if 2 * ms[-1] >= x.shape[0]:
-        return False
-    av = oadev_from_phase(x, fs_hz, ms, backend)
-    if not np.all(av > 0):
-        return False
-    slopes = np.log2(av[1:] / av[:-1]) / np.log2(ms[1:] / ms[:-1])
-    return bool(np.all(slopes <= PM_SLOPE_MAX / 1.0))
-
-
-def noise_alpha(
-    x: np.ndarray, fs_hz: float, m: int, *, allow_pm: bool = True, backend: str = "auto"
-) -> tuple[int | None, float | None]:
-    """(α used for the EDF, unrounded lag-1 α̂) at factor ``m`` for acceleration (= frequency)
-    samples: α ∈ {0 white FM, -1 flicker FM, -2 random-walk FM}; +1/+2 (flicker/white PM) only
-    when ``allow_pm`` and :func:`_pm_justified`, else a PM reading becomes white FM (0)."""
-    out = _lag1(x, m, 32, 1 << 17)
-    if out is None:
-        return None, None
-    p = out[0]
-    a = _round_alpha(out[0], out[1], m)
-    if a >= 1 and not (allow_pm and _pm_justified(x, fs_hz, m, backend)):
-        a = 0
-    return a, p
