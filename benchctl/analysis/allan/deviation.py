@@ -15,7 +15,8 @@ are those of that mixture (exact sums for the sampled process, :mod:`benchctl.an
 edf`), the interval a three-moment shifted chi-square, and α the type carrying most of the
 noise AVAR there. A single noise type identified per τ (the lag-1 method,
 :mod:`benchctl.analysis.allan.noise_id`) is not used: it is fooled by mixtures (white + random
-walk records read as flicker where white carries > 99 % of the AVAR).
+walk records read as flicker where white carries ≥ 97 % of the AVAR). Simultaneous bands,
+chi-square limits and the interval of the ADEV minimum: :mod:`benchctl.analysis.allan.limits`.
 """
 
 from __future__ import annotations
@@ -48,13 +49,13 @@ class AllanResult(Result):
 
     ``tau_s`` s; ``avar_g2`` g²; ``adev_g`` g; ``ci_low_g``/``ci_high_g`` ADEV bounds in g at
     ``confidence`` (two-sided); ``edf`` equivalent degrees of freedom of each AVAR estimate
-    under the noise mixture ``composition`` (IEEE
-    952 squared coefficients: Q² g²s², N² g²/Hz, B² g², K² g²/s, R² g²/s²; fitted to the
-    points with τ ≥ ``composition_tau_min_s``); ``mixture_avar_g2`` that mixture's AVAR (g²)
+    under the noise mixture ``composition`` (IEEE 952 squared coefficients: Q² g²s², N² g²/Hz,
+    B² g², K² g²/s, R² g²/s²; fitted to the points with τ ≥ ``composition_tau_min_s``); ``mixture_avar_g2`` that mixture's AVAR (g²)
     at each τ; ``alpha`` the power-law exponent of the type carrying most of its noise AVAR
     there (0 white FM, -1 flicker FM, -2 random-walk FM, +2 white PM); ``n_terms`` second
     differences averaged; ``warnings`` one sentence each where the intervals rest on the
-    mixture outside what it describes.
+    mixture outside what it describes; ``minimum`` the ADEV minimum with its interval
+    (:func:`benchctl.analysis.allan.limits.adev_minimum`; None without a usable point).
     """
 
     fs_hz: float
