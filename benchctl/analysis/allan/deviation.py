@@ -49,10 +49,11 @@ class AllanResult(Result):
 
     ``tau_s`` s; ``avar_g2`` g²; ``adev_g`` g; ``ci_low_g``/``ci_high_g`` ADEV bounds in g at
     ``confidence`` (two-sided); ``edf`` equivalent degrees of freedom of each AVAR estimate
-    under the noise mixture ``composition`` (IEEE 952 squared coefficients: Q² g²s², N² g²/Hz,
-    B² g², K² g²/s, R² g²/s²; fitted to the points with τ ≥ ``composition_tau_min_s``); ``mixture_avar_g2`` that mixture's AVAR (g²)
-    at each τ; ``alpha`` the power-law exponent of the type carrying most of its noise AVAR
-    there (0 white FM, -1 flicker FM, -2 random-walk FM, +2 white PM); ``n_terms`` second
+    under the noise mixture ``composition`` (IEEE 952 squared coefficients: Q² g²s²,
+    N² g²/Hz, B² g², K² g²/s, R² g²/s²; fitted to the points with τ ≥
+    ``composition_tau_min_s``); ``mixture_avar_g2`` that mixture's AVAR (g²) at each τ;
+    ``alpha`` the power-law exponent of the type carrying most of its noise AVAR there
+    (0 white FM, -1 flicker FM, -2 random-walk FM, +2 white PM); ``n_terms`` second
     differences averaged; ``warnings`` one sentence each where the intervals rest on the
     mixture outside what it describes; ``minimum`` the ADEV minimum with its interval
     (:func:`benchctl.analysis.allan.limits.adev_minimum`; None without a usable point).
