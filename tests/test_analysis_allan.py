@@ -256,3 +256,18 @@ def test_nystrom_skewness_of_mixtures() -> None:
             assert got == pytest.approx(_exact_skew(cv, n, m), rel=0.016), (m, c)
     # nodes too coarse (spacing 8 > m/4): no Nyström shape, the chi-square one is used
     assert mixture_moments(np.array([0, 1.0, 0, 0]), 2048 + 31, 16)[2] is None
+
+
+def test_held_samples_left_out_of_the_noise_mixture() -> None:
+    # white updates at 100 Hz read 32× each at 3200 Hz: the held samples are no power law;
+    # fitted to them the mixture is pure flicker (every label -1), left out it is white
+    y = np.repeat(np.random.default_rng(5).standard_normal(4096), 32)
+    whole = allan(y, 3200.0)
+    assert np.all(whole.alpha == -1) and whole.warnings
+    lo = 4 / 100.0
+    cut = allan(y, 3200.0, composition_tau_min_s=lo)
+    above = cut.tau_s >= lo
+    assert np.all(cut.alpha[above][:-1] == 0)
+    assert cut.composition["N"] > 10 * cut.composition["B"]
+    assert cut.warnings == (f"tau < {lo:g} s was left out of the noise mixture behind the Allan "
+                            "intervals; the intervals there assume the mixture extrapolated",)

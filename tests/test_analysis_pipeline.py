@@ -105,6 +105,14 @@ def test_analyze_run_oversampled() -> None:
     assert r.beat_hz == pytest.approx(truth.update_rate_hz, rel=1e-3) and r.beat_agrees
     assert r.recording.fit is not None
     assert r.recording.fit.tau_min_s >= 4.0 / truth.update_rate_hz * (1 - 1e-9)
+    # the noise mixture behind the Allan intervals leaves the held samples out too (fitted to
+    # them it was pure flicker), and says so
+    av = r.recording.allan
+    lo = av.composition_tau_min_s
+    assert lo is not None and lo == pytest.approx(4.0 / r.update_rate.update_rate_hz, rel=1e-9)
+    assert any(w.startswith(f"tau < {av.tau_s[av.tau_s >= lo * (1 - 1e-12)].min():g} s was left")
+               for w in av.warnings)
+    assert av.minimum is not None and av.minimum.tau_s >= lo * (1 - 1e-12)
     json.dumps(r.to_dict())
 
 

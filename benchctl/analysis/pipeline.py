@@ -166,6 +166,12 @@ def _lines_and_comb(
     return lines, comb
 
 
+def _fit_tau_min(fit_min_tau_s: float | None, s: AnalysisSettings) -> float | None:
+    """Lower τ limit (s) of the fits and of the noise mixture behind the Allan intervals (held
+    samples of oversampled reads are no power-law noise), None for none."""
+    return max(x for x in (fit_min_tau_s, s.fit_min_tau_s, 0.0) if x is not None) or None
+
+
 def _recording(
     source: SampleSource,
     rate_hz: float,
@@ -184,9 +190,9 @@ def _recording(
     av: AllanResult = allan(
         source, rate_hz, scale=scale, grid=s.tau_grid, per_decade=s.tau_per_decade,
         cap_fraction=s.tau_cap_fraction, confidence=s.confidence, backend=s.allan_backend,
-        chunk=s.chunk_samples,
+        chunk=s.chunk_samples, composition_tau_min_s=_fit_tau_min(fit_min_tau_s, s),
     )
-    lo = max(x for x in (fit_min_tau_s, s.fit_min_tau_s, 0.0) if x is not None) or None
+    lo = _fit_tau_min(fit_min_tau_s, s)
     fit: Ieee952Fit | None = None
     bench: BenchPolyFit | None = None
     err: str | None = None
