@@ -94,8 +94,9 @@ MIN_RECORDS = 400  # binomial SE of a 15.9 % tail: 1.8 %
 def test_adev_minimum_interval_covers_the_true_minimum(case: str) -> None:
     """The interval of ``AllanResult.minimum`` (nominal 68.3 %, each tail ≤ 15.9 % by
     construction) misses the smallest true ADEV of the grid below or above in ≤ 15.9 % + 3 SE
-    of 400 records each (measured: white 16.5 % / 0 %, the minimum at the longest τ in 92 % of
-    records; white + walk 8 % / 2 %; flicker 0.5 % / 4 %)."""
+    of 400 records each (measured, interval wholly above / below: white 15.5 % / 0 %, the
+    minimum at the longest τ in 92 % of records; white + walk 7.5 % / 2.3 %; flicker 0.3 % /
+    3.8 %)."""
     mix = CASES[case]
     rng = np.random.default_rng(1990)
     below = above = 0
