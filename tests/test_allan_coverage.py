@@ -69,8 +69,8 @@ def test_coverage_at_every_tau(case: str, seed: int) -> None:
 def test_white_dominated_tau_of_white_plus_walk_is_white() -> None:
     """Finding 6: white + random walk at 100 Hz (white σ 1 per sample, walk 5e-4 per sample:
     white carries 99.9 % of the AVAR at 1.28 s, ≥ 97 % up to 5.12 s). The former lag-1 label
-    called 2.56–5.12 s flicker in 8–24 of 50 records; the label from the fitted composition
-    must be white there in ≥ 98 % of 200 records × τ (SE of a 1 % rate: 0.2 %)."""
+    called 2.56 and 5.12 s flicker in 20 and 78 of these 200 records (98 of 2000 record × τ);
+    the label from the fitted composition must be white there in ≥ 98 % (measured: all)."""
     rng = np.random.default_rng(1919)
     n, fs = 1 << 16, 100.0
     mix = Mixture(white=1.0, walk=5e-4)
