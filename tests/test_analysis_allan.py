@@ -242,6 +242,7 @@ def _exact_skew(c: np.ndarray, n_samples: int, m: int) -> float:
     return float(8 * np.sum((cm @ cm) * cm) / (2 * np.sum(cm * cm)) ** 1.5)
 
 
+@pytest.mark.slow
 def test_nystrom_skewness_of_mixtures() -> None:
     # the interval shape of a mixture: its Nyström skewness (node spacing ≤ m/4) within 1.6 %
     # of the full-matrix value (2049 second differences; measured ≤ 1.51 %, white FM, m = 32)
