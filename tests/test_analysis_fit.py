@@ -91,6 +91,8 @@ def test_white_noise_is_adequate_and_bounds_the_rest() -> None:
     f = fit_ieee952(allan(_white_record(1 << 18, 21), 10.0))
     assert f.model_adequate and not f.warnings and f.excluded_tau_s.size == 0
     assert f.chi2_per_dof < 3.0 and f.systematic_floor == pytest.approx(0.02)
+    n_free = sum(t.supported for t in f.terms.values())
+    assert f.dof == f.n_points - n_free
     assert f.terms["N"].supported and f.terms["N"].value == pytest.approx(100e-6, rel=0.03)
     for name in ("Q", "B", "K", "R"):
         t = f.terms[name]

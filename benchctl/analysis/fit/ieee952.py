@@ -115,6 +115,7 @@ def fit_ieee952(
         tau_max_s=float(full.tau.max()),
         n_points=int(p.tau.size),
         chi2_per_dof=gof,
+        dof=max(1, int(p.tau.size) - n_free),
         white_density_one_sided_ug_rthz=white,
         model_adequate=adequate,
         systematic_floor=floor,

@@ -75,8 +75,9 @@ class Ieee952Fit(Result):
     ``white_density_one_sided_ug_rthz`` = √2·N in µg/√Hz (comparable to the PSD's ASD).
 
     ``chi2_per_dof``: goodness of fit (full AVAR covariance, stated floor only) of the final
-    model on the points used; ``model_adequate`` False when it exceeds
-    :data:`GOF_THRESHOLD` or points had to be excluded; ``systematic_floor`` the relative AVAR
+    model on the points used, with ``dof`` = points used - fitted (non-zero) terms (≥ 1);
+    ``model_adequate`` False when it exceeds :data:`GOF_THRESHOLD` or points had to be
+    excluded; ``systematic_floor`` the relative AVAR
     error actually added (≥ :data:`SYSTEMATIC_FLOOR`, raised to make χ²/dof = 1 when the
     model is inadequate); ``excluded_tau_s`` τ points (s) left out as not described by the
     power-law model; ``warnings`` human-readable text for the report."""
@@ -91,6 +92,7 @@ class Ieee952Fit(Result):
     systematic_floor: float = SYSTEMATIC_FLOOR
     excluded_tau_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     warnings: tuple[str, ...] = ()
+    dof: int | None = None
 
     def model_avar_g2(self, tau_s: np.ndarray) -> np.ndarray:
         """Fitted AVAR (g²) at ``tau_s`` (supported terms only)."""
