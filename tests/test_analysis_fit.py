@@ -91,6 +91,8 @@ def test_white_noise_is_adequate_and_bounds_the_rest() -> None:
     f = fit_ieee952(allan(_white_record(1 << 18, 21), 10.0))
     assert f.model_adequate and not f.warnings and f.excluded_tau_s.size == 0
     assert f.chi2_per_dof < 3.0 and f.systematic_floor == pytest.approx(0.02)
+    n_free = sum(t.supported for t in f.terms.values())
+    assert f.dof == f.n_points - n_free
     assert f.terms["N"].supported and f.terms["N"].value == pytest.approx(100e-6, rel=0.03)
     for name in ("Q", "B", "K", "R"):
         t = f.terms[name]
@@ -115,3 +117,41 @@ def test_spectral_line_flags_the_model() -> None:
     assert any("left out of the fit" in w for w in f.warnings)
     # the bump is what was left out: τ within a factor 4 of the half period (1 s)
     assert np.all((f.excluded_tau_s > 0.25) & (f.excluded_tau_s < 4.0)), f.excluded_tau_s
+
+
+def test_bench_poly_negative_coefficients_are_flagged() -> None:
+    """Issue 19: OLS on ADEV of white noise gives negative coefficients (noise levels cannot
+    be negative); each one is named in ``warnings`` (main: warnings always empty)."""
+    rng = np.random.default_rng(21)
+    f = fit_bench_poly(allan(300e-6 * rng.standard_normal(1 << 18), FS))
+    coef = (f.a1_g_s2, f.a2_g_s, f.a3_g, f.a4_g_per_s, f.a5_g_per_s2)
+    negative = [i + 1 for i, v in enumerate(coef) if v < 0]
+    assert negative  # the case is meaningful
+    for i in negative:
+        assert any(w.startswith(f"bench model coefficient a{i} = -") for w in f.warnings)
+    assert len([w for w in f.warnings if "is negative" in w]) == len(negative)
+    tau = np.array([f.tau_min_s, f.tau_max_s])
+    positive = np.all(f.model_adev_g(np.geomspace(*tau, 50)) > 0)
+    assert positive or any("not positive" in w for w in f.warnings)
+
+
+def test_contradicted_term_is_named_in_the_warnings() -> None:
+    """A record whose AVAR is lifted 9× over 0.02–0.64 s (torn-read-like content) and white
+    elsewhere: the only supported term, N, alone lies far above the data at the white τ; it is
+    kept at the largest value those points allow and the warnings say so (main: only the
+    χ²/dof sentence, the reduced N shown as a plain supported value)."""
+    fs = 100.0
+    y = 300e-6 * np.random.default_rng(3).standard_normal(1 << 13)
+    av = allan(y, fs)
+    lifted = np.where((av.tau_s >= 0.02) & (av.tau_s <= 0.7), 9.0, 1.0) * av.avar_g2
+    object.__setattr__(av, "avar_g2", lifted)
+    object.__setattr__(av, "adev_g", np.sqrt(lifted))
+    f = fit_ieee952(av)
+    assert not f.model_adequate
+    said = [w for w in f.warnings if "alone lies far above the data" in w]
+    assert len(said) == 1 and said[0].startswith("N = ") and "kept at N = " in said[0]
+    assert "1.28 s" in said[0] and "0.32 s" not in said[0]  # the white τ, not the lifted ones
+    n = f.terms["N"]
+    assert n.supported and n.value is not None
+    n_true = 300e-6 / math.sqrt(fs)  # g/√Hz
+    assert n_true < n.value < 2.0 * n_true  # reduced towards the white τ, not the lifted ones

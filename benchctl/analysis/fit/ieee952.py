@@ -23,7 +23,7 @@ systematic floor f (relative AVAR error, independent between τ): ν_eff = 1/(1/
 f = 2 % (:data:`SYSTEMATIC_FLOOR`) unless the model is inadequate (below).
 
 *Envelope*: no term alone may exceed the upper limit of any point of the fit range (excluded
-ones included) at the simultaneous 99 % level (one-sided 1 - 0.01/points, with ν_eff):
+ones included) at the simultaneous 99 % level (one-sided 0.99^(1/points), with ν_eff):
 c_j ≤ min_i hi_i/g_j(τ_i), a bound of the fit. *Contradiction*: a supported term is dropped
 (bounded) when two or more points lie below its 0.1 % quantile and their likelihood-ratio
 statistic exceeds χ²₀.₉₉(points) (:func:`_contradiction`).
@@ -63,6 +63,7 @@ import numpy as np
 from benchctl.analysis._base import Result
 from benchctl.analysis.allan.deviation import AllanResult
 from benchctl.analysis.fit.likelihood import (
+    Contradicted,
     FitProblem,
     adequacy,
     backward_eliminate,
@@ -98,7 +99,7 @@ def fit_ieee952(
     full = make_problem(allan, sel, names)
     p, keep, floor = adequacy(full)
     p.floor = floor
-    theta, lam, sd_final, info = backward_eliminate(p, floor)
+    theta, lam, sd_final, info, contradicted = backward_eliminate(p, floor)
     n_free = int(np.count_nonzero(theta))
     gof = chi2_per_dof_of(p, theta, SYSTEMATIC_FLOOR, n_free)
     upper = p.upper()
@@ -114,12 +115,34 @@ def fit_ieee952(
         tau_max_s=float(full.tau.max()),
         n_points=int(p.tau.size),
         chi2_per_dof=gof,
+        dof=max(1, int(p.tau.size) - n_free),
         white_density_one_sided_ug_rthz=white,
         model_adequate=adequate,
         systematic_floor=floor,
         excluded_tau_s=excluded,
-        warnings=_warnings(full, p, theta, keep, gof, floor),
+        warnings=_warnings(full, p, theta, keep, gof, floor)
+        + _contradiction_warnings(names, contradicted, theta, p.scale),
     )
+
+
+def _contradiction_warnings(names: list[str], contradicted: Contradicted, theta: np.ndarray,
+                            scale: np.ndarray) -> tuple[str, ...]:
+    """One sentence per term the data contradicted (the term alone lies far above two or more
+    points): it was bounded, or, the last term left, kept at its largest uncontradicted
+    value."""
+    out = []
+    for j, (th, tau, kept) in sorted(contradicted.items()):
+        name = names[j]
+        pts = ", ".join(f"{t:g} s" for t in tau)
+        first = (f"{name} = {math.sqrt(max(th, 0.0) * float(scale[j])):.3g} {UNITS[name]} "
+                 f"alone lies far above the data at tau = {pts}")
+        if kept:
+            kept_at = math.sqrt(max(float(theta[j]), 0.0) * float(scale[j]))
+            out.append(f"{first}: it is the only term left and was kept at {name} = "
+                       f"{kept_at:.3g} {UNITS[name]}, the largest value those points allow")
+        else:
+            out.append(f"{first}: it is reported as a bound, not supported")
+    return tuple(out)
 
 
 def _term(j: int, name: str, theta: np.ndarray, sd: np.ndarray, lam: np.ndarray,
@@ -163,7 +186,8 @@ def _warnings(full: FitProblem, p: FitProblem, theta: np.ndarray, keep: np.ndarr
 class BenchPolyFit(Result):
     """σ(τ) = a1 τ⁻² + a2 τ⁻¹ + a3 + a4 τ + a5 τ² (OLS on ADEV). Units: a1 g·s², a2 g·s,
     a3 g, a4 g/s, a5 g/s²; ``rms_residual_g`` of the ADEV fit; ``warnings`` human-readable
-    caveats of the fit (one sentence each) for the report."""
+    caveats of the fit (one sentence each) for the report: every negative coefficient, and
+    τ where the fitted ADEV is not positive."""
 
     a1_g_s2: float
     a2_g_s: float
@@ -199,4 +223,22 @@ def fit_bench_poly(
         a1_g_s2=float(a[0]), a2_g_s=float(a[1]), a3_g=float(a[2]), a4_g_per_s=float(a[3]),
         a5_g_per_s2=float(a[4]), rms_residual_g=rms, tau_min_s=float(tau.min()),
         tau_max_s=float(tau.max()), n_points=int(tau.size),
+        warnings=_bench_warnings(a, tau, X @ a),
     )
+
+
+_BENCH_UNITS = ("g·s²", "g·s", "g", "g/s", "g/s²")
+
+
+def _bench_warnings(a: np.ndarray, tau: np.ndarray, model: np.ndarray) -> tuple[str, ...]:
+    """One sentence per negative coefficient (a noise term cannot be negative: the polynomial
+    then only follows the curve, its coefficients are not noise levels) and one when the
+    fitted ADEV itself is not positive at some τ of the fit range."""
+    out = [f"bench model coefficient a{i + 1} = {v:.3g} {_BENCH_UNITS[i]} is negative: the "
+           "polynomial follows the ADEV curve but its coefficients are not noise levels"
+           for i, v in enumerate(a) if v < 0]
+    bad = tau[model <= 0]
+    if bad.size:
+        out.append("the bench model's ADEV is not positive at tau = "
+                   + ", ".join(f"{t:g} s" for t in bad))
+    return tuple(out)
