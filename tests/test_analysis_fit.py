@@ -127,9 +127,10 @@ def test_bench_poly_negative_coefficients_are_flagged() -> None:
     coef = (f.a1_g_s2, f.a2_g_s, f.a3_g, f.a4_g_per_s, f.a5_g_per_s2)
     negative = [i + 1 for i, v in enumerate(coef) if v < 0]
     assert negative  # the case is meaningful
-    for i in negative:
-        assert any(w.startswith(f"bench model coefficient a{i} = -") for w in f.warnings)
-    assert len([w for w in f.warnings if "is negative" in w]) == len(negative)
+    flagged = [w for w in f.warnings if w.startswith("bench model coefficient")]
+    assert len(flagged) == 1  # one sentence names them all
+    for i in range(1, 6):
+        assert (f"a{i} = -" in flagged[0]) == (i in negative), flagged[0]
     tau = np.array([f.tau_min_s, f.tau_max_s])
     positive = np.all(f.model_adev_g(np.geomspace(*tau, 50)) > 0)
     assert positive or any("not positive" in w for w in f.warnings)

@@ -102,7 +102,8 @@ def test_an_adequate_fit_is_drawn_as_a_fit() -> None:
     rec = analyze_samples(record(0.0, seed=1), FS)
     assert rec.fit is not None and rec.fit.model_adequate
     run = report_of(rec)
-    assert run.metrics["fit_model_adequate"] == 1 and not run.notes
+    assert run.metrics["fit_model_adequate"] == 1
+    assert not [n for n in run.notes if "does not describe" in n or n.startswith("noise fit")]
     assert 'data-adequate="no"' not in page.run_section(run)
     fit = next(t for t in legend_of(plots.adev_svg(run)) if t.startswith("IEEE 952 fit"))
     assert "does not describe" not in fit and "N=" in fit and "…" in fit  # N with its 1σ
@@ -115,12 +116,13 @@ def test_terminal_and_analyze_text_print_the_notes(inadequate: Fixture) -> None:
     for tty in (False, True):
         buf = io.StringIO()
         terminal.print_report(report, buf, tty=tty)
-        assert "run 0 rec note 1: noise fit: power-law model does not describe the data" in (
-            " ".join(buf.getvalue().split()))
+        assert re.search(r"run 0 rec note \d+: noise fit: power-law model does not describe "
+                         r"the data", " ".join(buf.getvalue().split()))
     buf = io.StringIO()
     print_run(run, buf)
     lines = buf.getvalue().splitlines()
-    assert "note 1: noise fit: power-law model does not describe the data" in "\n".join(lines)
+    assert re.search(r"^note \d+: noise fit: power-law model does not describe the data",
+                     "\n".join(lines), re.M)
     fit = next(ln for ln in lines if ln.startswith("fit IEEE 952: χ²/dof = "))
     assert fit.endswith("does NOT describe the data (see the notes)")
     n_line = next(ln for ln in lines if ln.startswith("velocity_random_walk"))
@@ -159,7 +161,7 @@ def test_analyze_adis16405_shows_adequacy_and_every_term_with_its_interval(
         line = next(ln for ln in lines if ln.startswith(name + " "))
         assert "68.3 % interval" in line or line.startswith(f"{name} ≤"), line
         assert "[note" in line, line
-    assert any(ln.startswith("note 1: noise fit: power-law model does not describe the data")
+    assert any(re.match(r"note \d+: noise fit: power-law model does not describe the data", ln)
                for ln in lines)
     code, out, err = run_cli([*args, "--json"], capsys)
     assert code == 0, err

@@ -61,6 +61,11 @@ def test_a_campaign_on_a_virtual_time_bench_states_the_host_clock_note_once(
     assert code == 0, err
     doc = json.loads((out / "smoke" / "latest" / "report.json").read_text("utf-8"))
     assert doc["schema"] == 2
+    assert [r["error"] for r in doc["runs"]] == [None] * 3  # every run analysed
+    for r in doc["runs"]:  # a held-sample run's minimum lies in its own interval
+        a = r["metrics"]["adev_min"]
+        if a["value"] is not None:
+            assert a["low"] <= a["value"] <= a["high"], a
     host = [n for n in doc["notes"] if "host-clock payload rate" in n]
     assert len(host) == 1 and host[0].startswith("every analysed run (3 of 3): ")
     assert not any("host-clock" in n for r in doc["runs"] for n in r["notes"])

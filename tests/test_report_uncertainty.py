@@ -69,10 +69,10 @@ def test_report_json_metrics_carry_every_interval(recorded: Fixture) -> None:
     n = rec.fit.terms["N"]
     assert m["velocity_random_walk"]["low"] == pytest.approx(n.low * 1e6, rel=1e-12)
     assert m["velocity_random_walk"]["high"] == pytest.approx(n.high * 1e6, rel=1e-12)
-    k = int(np.nanargmin(rec.allan.adev_g))
-    assert m["adev_min"]["low"] == pytest.approx(rec.allan.ci_low_g[k] * 1e6, rel=1e-12)
-    assert m["adev_min"]["high"] == pytest.approx(rec.allan.ci_high_g[k] * 1e6, rel=1e-12)
-    assert m["adev_min"]["confidence"] == pytest.approx(rec.allan.confidence)
+    mn = rec.allan.minimum  # the analysis' interval of the minimum itself
+    assert m["adev_min"]["low"] == pytest.approx(mn.low_g * 1e6, rel=1e-12)
+    assert m["adev_min"]["high"] == pytest.approx(mn.high_g * 1e6, rel=1e-12)
+    assert m["adev_min"]["confidence"] == pytest.approx(mn.confidence)
     assert m["noise_density"]["low"] == pytest.approx(0.97 * rec.noise_density_ug_rthz)
     assert m["noise_density"]["dof"] == 2048.0
     assert m["tau_at_adev_min"]["uncertainty"] == "range"
@@ -210,34 +210,31 @@ def test_sigma_of_an_interval_at_another_level() -> None:
 
 def test_the_analysis_interval_of_the_adev_minimum_is_shown_when_it_has_one(
         recorded: Fixture) -> None:
-    """``AllanResult.adev_min_ci_g`` (the stats side's interval of the minimum itself, with
-    its own level ``adev_min_confidence``) replaces the per-τ interval; ``AllanResult.warnings``
-    become notes qualifying adev_min. Constructed here: the fields are the stats engineer's."""
-    from dataclasses import dataclass, fields
-
-    from benchctl.analysis.allan.deviation import AllanResult
-
-    @dataclass(frozen=True)
-    class WithMinimum(AllanResult):
-        adev_min_ci_g: tuple[float, float] | None = None
-        adev_min_confidence: float | None = None
-        warnings: tuple[str, ...] = ()
+    """``AllanResult.minimum`` (the interval of the minimum itself, at its own level) replaces
+    the per-τ interval; ``AllanResult.warnings`` and the minimum's edge note become notes
+    qualifying adev_min."""
+    from benchctl.analysis.allan.limits import AdevMinimum
 
     rec, _ = recorded
     av = rec.allan
+    assert av.minimum is not None  # the analysis computes it for a real record
+    real = from_recording(rec).uncertainty["adev_min"]
+    assert (real.low, real.high) == pytest.approx(
+        (av.minimum.low_g * 1e6, av.minimum.high_g * 1e6), rel=1e-12)
     k = int(np.nanargmin(av.adev_g))
     lo, hi = 0.9 * av.adev_g[k], 1.2 * av.adev_g[k]
     warn = "intervals at τ ≥ 300 s rest on the mixture outside what it describes"
-    got = WithMinimum(**{f.name: getattr(av, f.name) for f in fields(av)},
-                      adev_min_ci_g=(lo, hi), adev_min_confidence=0.95, warnings=(warn,))
+    edge = "the minimum is at the longest τ: the floor may lie beyond the grid"
+    got = replace(av, minimum=AdevMinimum(float(av.adev_g[k]), float(av.tau_s[k]), lo, hi,
+                                          0.95, True, edge), warnings=(warn,))
     out = from_recording(replace(rec, allan=got))
     u = out.uncertainty["adev_min"]
     assert (u.kind, u.confidence) == ("interval", 0.95)
     assert (u.low, u.high) == pytest.approx((lo * 1e6, hi * 1e6), rel=1e-12)
     assert u.sigma() == pytest.approx((hi - lo) * 1e6 / 2 / 1.959964, rel=1e-6)
-    assert out.caveats["adev_min"] == [f"Allan deviation: {warn}"]
+    assert out.caveats["adev_min"] == [f"Allan deviation: {warn}", f"Allan deviation: {edge}"]
     assert f"Allan deviation: {warn}" in out.notes
-    plain = from_recording(rec)  # without the fields: the ADEV interval at that τ
+    plain = from_recording(replace(rec, allan=replace(av, minimum=None, warnings=())))
     assert plain.uncertainty["adev_min"].low == pytest.approx(av.ci_low_g[k] * 1e6, rel=1e-12)
     assert "adev_min" not in plain.caveats
 

@@ -117,7 +117,7 @@ _DEFS: tuple[MetricDef, ...] = (
     MetricDef("white_noise_density", "µg/√Hz", "one-sided white density from the fit (√2 x N)",
               uncertainty="√2 x N's 1σ interval, or √2 x its upper bound"),
     MetricDef("adev_min", "µg", "minimum of the Allan deviation",
-              uncertainty="the analysis' interval of the minimum (AllanResult.adev_min_ci_g) "
+              uncertainty="the analysis' interval of the minimum (AllanResult.minimum) "
               "when it computes one, else the Allan deviation's interval at that τ (level: "
               "the analysis setting confidence, 68.3 % by default; the minimum over τ is "
               "biased low and that interval does not include the selection)"),

@@ -115,6 +115,10 @@ def _described(avar: np.ndarray, mean: np.ndarray, edf: np.ndarray,
     return ~use | ((avar >= mean * q_lo) & (avar <= mean * q_hi))
 
 
+#: fewest Allan points above ``composition_tau_min_s`` the mixture is fitted to; with fewer it
+#: is fitted to every τ and a warning says so
+MIN_COMPOSITION_POINTS = 3
+
 def _warnings(tau: np.ndarray, avar: np.ndarray, mean: np.ndarray, described: np.ndarray,
               below: np.ndarray) -> tuple[str, ...]:
     out: list[str] = []
@@ -123,7 +127,7 @@ def _warnings(tau: np.ndarray, avar: np.ndarray, mean: np.ndarray, described: np
                         zip(tau[~described], avar[~described], mean[~described], strict=True))
         out.append("the noise mixture behind the Allan intervals does not describe the AVAR at "
                    f"tau = {pts} (data/mixture ADEV); the intervals there assume its EDF")
-    if below.any():
+    if below.any() and (~below).any():
         out.append(f"tau < {tau[~below].min():g} s was left out of the noise mixture behind the "
                    "Allan intervals; the intervals there assume the mixture extrapolated")
     return tuple(out)
@@ -164,8 +168,15 @@ def allan(
     del x
     tau = ms / fs_hz
     use = np.ones(ms.size, dtype=bool)
+    short: str | None = None
     if composition_tau_min_s is not None:
         use = tau >= composition_tau_min_s * (1 - 1e-12)
+        if use.sum() < MIN_COMPOSITION_POINTS:  # a record too short above the cut
+            short = (f"the record has {int(use.sum())} Allan points at tau >= "
+                     f"{composition_tau_min_s:g} s, too few for the noise mixture behind the "
+                     "Allan intervals: it was fitted to every tau (held samples included), so "
+                     "the intervals may be too wide or too narrow")
+            use = np.ones(ms.size, dtype=bool)
     coef = fit_composition(avar, ms, n, allow_pm=allow_pm, use=use)
     mean, edf, skew, alpha = mixture_statistics(coef, ms, n)
     tail = (1.0 - confidence) / 2.0
@@ -189,6 +200,7 @@ def allan(
         composition=to_ieee(coef, fs_hz),
         mixture_avar_g2=mean,
         composition_tau_min_s=composition_tau_min_s,
-        warnings=_warnings(tau, avar, mean, described, ~use) if ms.size else (),
+        warnings=((short,) if short else ()) + (
+            _warnings(tau, avar, mean, described, ~use) if ms.size else ()),
         minimum=adev_minimum(tau, avar, ci_low, edf, confidence, where=use),
     )

@@ -231,12 +231,15 @@ _BENCH_UNITS = ("g·s²", "g·s", "g", "g/s", "g/s²")
 
 
 def _bench_warnings(a: np.ndarray, tau: np.ndarray, model: np.ndarray) -> tuple[str, ...]:
-    """One sentence per negative coefficient (a noise term cannot be negative: the polynomial
-    then only follows the curve, its coefficients are not noise levels) and one when the
-    fitted ADEV itself is not positive at some τ of the fit range."""
-    out = [f"bench model coefficient a{i + 1} = {v:.3g} {_BENCH_UNITS[i]} is negative: the "
-           "polynomial follows the ADEV curve but its coefficients are not noise levels"
-           for i, v in enumerate(a) if v < 0]
+    """One sentence naming every negative coefficient (a noise term cannot be negative: the
+    polynomial then only follows the curve, its coefficients are not noise levels) and one
+    when the fitted ADEV itself is not positive at some τ of the fit range."""
+    neg = [f"a{i + 1} = {v:.3g} {_BENCH_UNITS[i]}" for i, v in enumerate(a) if v < 0]
+    out = []
+    if neg:
+        out.append(f"bench model coefficient{'s' if len(neg) > 1 else ''} " + ", ".join(neg)
+                   + f" {'are' if len(neg) > 1 else 'is'} negative: the polynomial follows "
+                   "the ADEV curve but its coefficients are not noise levels")
     bad = tau[model <= 0]
     if bad.size:
         out.append("the bench model's ADEV is not positive at tau = "

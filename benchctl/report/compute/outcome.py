@@ -106,8 +106,11 @@ def _noise(rec: RecordingAnalysis, out: Outcome, suffix: str = "") -> None:
         out.put(f"adev_min{suffix}", float(av.adev_g[k]) * UG, dev_ci)
         out.put(f"tau_at_adev_min{suffix}", float(av.tau_s[k]), tau_range)
     where = f" of the {RAW_RECORD}" if suffix else ""
-    for w in getattr(av, "warnings", ()) or ():  # where the ADEV intervals rest on a model
-        out.note(f"Allan deviation{where}: {w}", (f"adev_min{suffix}", f"tau_at_adev_min{suffix}"))
+    about_min = (f"adev_min{suffix}", f"tau_at_adev_min{suffix}")
+    for w in av.warnings:  # where the ADEV intervals rest on a model
+        out.note(f"Allan deviation{where}: {w}", about_min)
+    if av.minimum is not None and av.minimum.note:  # minimum at the grid's edge
+        out.note(f"Allan deviation{where}: {av.minimum.note}", about_min)
     if rec.fit is not None:
         fit = rec.fit
         for name, t in fit.terms.items():

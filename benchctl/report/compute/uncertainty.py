@@ -74,28 +74,25 @@ def scaled(u: Uncertainty | None, factor: float) -> Uncertainty | None:
                        supported=u.supported, dof=u.dof)
 
 
-#: the AllanResult fields of an interval of the ADEV minimum itself (g, two-sided, at
-#: ``adev_min_confidence``, else the result's ``confidence``), when the analysis computes one
-MIN_CI_FIELD, MIN_LEVEL_FIELD = "adev_min_ci_g", "adev_min_confidence"
-
-
 def minimum_interval(av: Any) -> Uncertainty | None:
-    """The analysis' interval of the ADEV minimum (``AllanResult.adev_min_ci_g``: (low,
-    high) in g) in µg; None when the analysis does not compute one (then
-    :func:`adev_minimum` states the ADEV interval at the minimum's τ)."""
-    ci = getattr(av, MIN_CI_FIELD, None)
-    if ci is None:
+    """The analysis' interval of the ADEV minimum (``AllanResult.minimum``, an
+    :class:`~benchctl.analysis.allan.limits.AdevMinimum`: ``low_g``…``high_g`` in g at its
+    ``confidence``) in µg; None when the analysis has none (then :func:`adev_minimum` states
+    the ADEV interval at the minimum's τ)."""
+    m = getattr(av, "minimum", None)
+    if m is None or not (math.isfinite(m.low_g) and math.isfinite(m.high_g)):
         return None
-    level = getattr(av, MIN_LEVEL_FIELD, None) or av.confidence
-    return interval(float(ci[0]) * UG, float(ci[1]) * UG, float(level))
+    return interval(float(m.low_g) * UG, float(m.high_g) * UG, float(m.confidence))
 
 
 def adev_minimum(av: Any) -> tuple[int, Uncertainty | None, Uncertainty | None] | None:
     """(index of the ADEV minimum, its interval in µg, the τ range in s) of an
     :class:`~benchctl.analysis.allan.deviation.AllanResult`; None without a finite ADEV. The
-    interval is the analysis' interval of the minimum (:func:`minimum_interval`) when it has
-    one, else the ADEV interval at the minimum's τ (the minimum over τ is biased low: that
-    interval does not include the selection).
+    minimum is the analysis' (``AllanResult.minimum``: over the τ its intervals describe,
+    e.g. above held samples) when it has one, else the smallest point. The interval is the
+    analysis' interval of the minimum (:func:`minimum_interval`) when it has one, else the
+    ADEV interval at the minimum's τ (the minimum over τ is biased low: that interval does
+    not include the selection).
 
     The τ range (kind ``range``) spans the contiguous τ points around the minimum whose ADEV
     interval reaches below the top of the minimum's (the minimum's own τ alone when no
@@ -104,6 +101,9 @@ def adev_minimum(av: Any) -> tuple[int, Uncertainty | None, Uncertainty | None] 
     if not dev.size or not np.any(np.isfinite(dev)):
         return None
     k = int(np.nanargmin(dev))
+    m = getattr(av, "minimum", None)
+    if m is not None:  # the analysis' minimum (over the τ its intervals describe)
+        k = int(np.argmin(np.abs(np.asarray(av.tau_s, dtype=float) - m.tau_s)))
     lo_g, hi_g = np.asarray(av.ci_low_g, dtype=float), np.asarray(av.ci_high_g, dtype=float)
     ci = minimum_interval(av)
     if ci is None:
