@@ -121,12 +121,14 @@ def test_terminal_and_analyze_text_print_the_notes(inadequate: Fixture) -> None:
     buf = io.StringIO()
     print_run(run, buf)
     lines = buf.getvalue().splitlines()
-    assert re.search(r"^note \d+: noise fit: power-law model does not describe the data",
-                     "\n".join(lines), re.M)
+    found = re.search(r"^note (\d+): noise fit: power-law model does not describe the data",
+                      "\n".join(lines), re.M)
+    assert found
     fit = next(ln for ln in lines if ln.startswith("fit IEEE 952: χ²/dof = "))
     assert fit.endswith("does NOT describe the data (see the notes)")
     n_line = next(ln for ln in lines if ln.startswith("velocity_random_walk"))
-    assert re.search(r"\[notes? 1", n_line), n_line
+    refs = re.search(r"\[notes? ([\d, ]+)\]", n_line)  # N points at the adequacy note
+    assert refs and found.group(1) in refs.group(1).replace(" ", "").split(","), n_line
 
 
 
