@@ -62,8 +62,8 @@ def test_integer_samples_with_scale_and_chunks() -> None:
 
 def test_phase_blocks_equal_one_cumsum() -> None:
     y = np.random.default_rng(0).standard_normal(10_007)
-    x = phase_from_samples(y, 50.0, chunk=1000)
-    ref = np.concatenate(([0.0], np.cumsum(y - y.mean()) / 50.0))
+    x = phase_from_samples(y, 50.0, chunk=1000)  # one pass: the first block's mean removed
+    ref = np.concatenate(([0.0], np.cumsum(y - y[:1000].mean()) / 50.0))
     np.testing.assert_allclose(x, ref, rtol=0, atol=1e-12)
 
 

@@ -11,10 +11,11 @@ from typing import Literal
 
 import numpy as np
 
-from benchctl.analysis._base import DEFAULT_CHUNK, SampleSource, iter_blocks, source_mean
-from benchctl.analysis.allan.kernel import HAVE_NUMBA, phase_numba, ssq
+from benchctl.analysis._base import DEFAULT_CHUNK, SampleSource, iter_blocks
+from benchctl.analysis.allan.kernel import phase_block, ssq
 
 TauGridKind = Literal["octave", "decade", "dense"]
+MEAN_LEAD = 1 << 16  # samples whose mean is removed while integrating (see phase_from_samples)
 
 
 def tau_grid(
@@ -56,25 +57,28 @@ def phase_from_samples(
     chunk: int = DEFAULT_CHUNK,
     backend: str = "auto",
 ) -> np.ndarray:
-    """Phase ``x`` (N+1 points, units g·s): cumulative sum of ``scale·y - mean`` divided by fs.
+    """Phase ``x`` (N+1 points, g·s): ``x_0 = 0``, ``x_k = Σ_{j<k} (scale·y_j - μ₀) / fs``.
 
-    Built block by block (one float64 array of N+1 values; blocks converted on their own).
+    One pass over the source: each block is read once and integrated by one fused loop
+    (:func:`~benchctl.analysis.allan.kernel.phase_block`). ``μ₀`` is the mean of the first
+    ``min(chunk, MEAN_LEAD)`` samples, not of the whole record (which would need a second
+    pass): the rest of the mean, ``μ - μ₀``, is a straight line ``-(μ - μ₀)·k/fs`` in ``x``,
+    which every quantity computed from the phase cancels exactly (second differences, the
+    detrended lag-1 averages of the noise identification). ``|x|`` stays of the size it has
+    with μ removed unless the first samples sit apart from the rest (a warm-up offset): then
+    it grows to ``|μ - μ₀|·T`` and each point carries ≈ 1e-16·|x| more rounding. The AVAR
+    equals allantools' (which removes μ) to ≤ 1e-9 relative, a 10 mg warm-up offset included
+    (tests/test_allan_kernel.py).
     """
     n = len(source)
-    mean = source_mean(source, chunk) * scale
     x = np.empty(n + 1)
     x[0] = 0.0
     dt = 1.0 / fs_hz
+    mean_dt: float | None = None
     for a, block in iter_blocks(source, chunk):
-        seg = x[a + 1 : a + 1 + block.size]
-        if phase_numba is not None and backend != "numpy":
-            phase_numba(block, float(scale), float(mean), dt, seg, float(x[a]))  # one fused pass
-            continue
-        np.multiply(block, scale, out=seg, casting="unsafe")
-        seg -= mean
-        np.cumsum(seg, out=seg)
-        seg *= dt
-        seg += x[a]
+        if mean_dt is None:
+            mean_dt = float(np.mean(block[:MEAN_LEAD], dtype=np.float64)) * scale * dt
+        phase_block(block, scale * dt, mean_dt, x[a + 1 : a + 1 + block.size], float(x[a]), backend)
     return x
 
 
@@ -83,8 +87,9 @@ def oadev_from_phase(
 ) -> np.ndarray:
     """AVAR (g²) at averaging factors ``ms`` from a phase array (see :func:`phase_from_samples`).
 
-    With the numba kernel (which releases the GIL) the τ values are spread over ``workers``
-    threads (default: up to 2 CPUs); the numbers do not depend on it.
+    The τ values are spread over ``workers`` threads (default: up to 2 CPUs; both kernels
+    release the GIL: numba ``nogil``, numpy in its ufuncs and dot products); the numbers do
+    not depend on it.
     """
     ms = [int(m) for m in ms]
 
@@ -93,7 +98,7 @@ def oadev_from_phase(
         return ssq(x, m, backend) / (2.0 * n) / (m / fs_hz) ** 2 if n > 0 else float("nan")
 
     threads = workers if workers is not None else min(2, os.cpu_count() or 1)
-    if threads > 1 and HAVE_NUMBA and backend != "numpy" and len(ms) > 1:
+    if threads > 1 and len(ms) > 1:
         order = sorted(range(len(ms)), key=lambda k: ms[k])  # similar costs; keep it simple
         with ThreadPoolExecutor(max_workers=threads) as pool:
             vals = list(pool.map(lambda k: one(ms[k]), order))
