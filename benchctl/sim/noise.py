@@ -48,7 +48,6 @@ import math
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
-from scipy.signal import sosfilt, sosfreqz
 
 
 class Tone(BaseModel):
@@ -144,6 +143,8 @@ class NoiseGenerator:
         # gain: one-sided PSD of the output = gain² |H(f)|² · 2/fs must equal h/f mid-band
         h = (p.bias_instability_ug * 1e-6) ** 2 / math.pi
         f_chk = np.geomspace(f_lo * 30.0, f_hi / 30.0, 64)
+        from scipy.signal import sosfreqz  # on use: `benchctl validate` imports this module
+
         _, resp = sosfreqz(sos, worN=f_chk, fs=self.fs_hz)
         level = np.abs(resp) ** 2 * 2.0 / self.fs_hz * f_chk
         self._flicker_gain = math.sqrt(h / float(np.exp(np.mean(np.log(level)))))
@@ -153,6 +154,8 @@ class NoiseGenerator:
     def _flicker(self, n: int) -> np.ndarray:
         assert self._flicker_rng is not None
         e = self._flicker_rng.standard_normal(n) * self._flicker_gain
+        from scipy.signal import sosfilt
+
         y, self._zi = sosfilt(self._sos, e, zi=self._zi)
         return y
 
