@@ -8,7 +8,6 @@ detector uses: sine power A²/2 = 10^(dB/10) × floor × ENBW (ENBW = 1.5 fs/npe
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -168,19 +167,47 @@ def test_short_or_empty_inputs() -> None:
     assert not c.found and c.flags == ("PSD too short",)
 
 
-def test_chunked_source_and_speed() -> None:
+def test_chunked_source_and_bounded_work(monkeypatch: pytest.MonkeyPatch) -> None:
+    """What the former wall-clock limits guarded, counted instead of timed (timings:
+    docs/analysis/comb.md, benchmarks/): the record is read in chunks a bounded number of times
+    (each chunk once, with one segment of overlap), and the search is one vectorised first
+    stage plus a bounded number of candidate evaluations, whatever the PSD."""
+    from benchctl.analysis.comb import detect, search
+
+    class Reads(CountingSource):
+        total = 0
+
+        def __getitem__(self, key: slice) -> np.ndarray:
+            out = super().__getitem__(key)
+            self.total += out.size
+            return out
+
     y = comb_signal(2.2, range(1, 30), 10.0, seed=2).astype(np.float32)
-    src = CountingSource(y)
-    t0 = time.perf_counter()
+    src = Reads(y)
     c = psd_peak_interval(src, FS, chunk=50_000)
-    elapsed = time.perf_counter() - t0
     assert c.found and c.spacing_hz == pytest.approx(2.2, rel=0.005)
     assert src.largest <= 50_000 + AUTO
-    p = comb_psd(y, FS)
-    t0 = time.perf_counter()
-    detect_comb(p)
-    assert time.perf_counter() - t0 < 1.0  # ≈ 50 ms CPU (docs/analysis/comb.md)
-    assert elapsed < 3.0  # PSD + search of a 60 s record; typically ≈ 0.1 s
+    assert src.total <= 3 * y.size  # 1 + nperseg/chunk ≈ 2.6 passes here
+
+    calls = {"first_stage": 0, "evaluate": 0, "sub_teeth": 0}
+
+    def counted(name: str, fn: object) -> object:
+        def wrapper(*args: object, **kwargs: object) -> object:
+            calls[name] += 1
+            return fn(*args, **kwargs)  # type: ignore[operator]
+        return wrapper
+
+    monkeypatch.setattr(detect, "first_stage", counted("first_stage", detect.first_stage))
+    for name in ("evaluate", "sub_teeth"):
+        monkeypatch.setattr(search.SearchContext, name,
+                            counted(name, getattr(search.SearchContext, name)))
+    max_candidates = 24
+    c2 = detect_comb(comb_psd(y, FS), max_candidates=max_candidates)
+    assert c2.found and c2.spacing_hz == pytest.approx(c.spacing_hz, rel=1e-9)
+    assert calls["first_stage"] == 1
+    # candidates (≤ 2·max_candidates evaluated) + one multiple tried per m = 6…2
+    assert 1 <= calls["evaluate"] <= 2 * max_candidates + 5
+    assert calls["sub_teeth"] <= 4  # one per sub-spacing m = 2…5
 
 
 def test_old_pairwise_estimator_still_returns_a_comb() -> None:
