@@ -35,6 +35,7 @@ bench: venv
 	$(PY) benchmarks/bench_sim.py
 	$(PY) benchmarks/bench_capture.py
 	$(PY) benchmarks/bench_oadev.py
+	$(PY) benchmarks/bench_startup.py
 	$(PY) benchmarks/bench_report.py
 
 clean:
