@@ -109,6 +109,12 @@ def test_nan_propagates(backend: str) -> None:
         assert np.isnan(ssq(x, m, backend)), m
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_empty_source_is_refused_as_before(backend: str) -> None:
+    with pytest.raises(ValueError, match="empty sample source"):
+        phase_from_samples(np.zeros(0), 100.0, backend=backend)
+
+
 def test_unknown_backend_is_refused() -> None:
     with pytest.raises(ValueError, match="unknown backend"):
         ssq(np.zeros(10), 1, "fortran")

@@ -71,6 +71,8 @@ def phase_from_samples(
     (tests/test_allan_kernel.py).
     """
     n = len(source)
+    if n == 0:
+        raise ValueError("empty sample source")
     x = np.empty(n + 1)
     x[0] = 0.0
     dt = 1.0 / fs_hz
