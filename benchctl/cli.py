@@ -42,7 +42,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
               "id), or with --labgrid the places and resources of a labgrid lab (exit 3 if "
               "unreachable)."),
     "probe": ("ports", "Identify the device on a port: *IDN?, STAT?, CONF? (exit 3 if nothing "
-              "answers)."),
+              "answers); a labgrid:// place is locked and acquired for it, then released."),
     "calibrate": ("calibrate", "Measure bit times per frame, SPI cost and sensor clock factor "
                   "through the protocol."),
 }
