@@ -19,6 +19,7 @@ from benchctl.acquire.executor import ExecContext, execute
 from benchctl.acquire.journal import Journal, read_journal
 from benchctl.acquire.runner import RunOptions, run_campaign
 from benchctl.bench.config import BenchConfig, PortConfig
+from benchctl.bench.device import HSI_NOTE
 from benchctl.campaign.spec import CaptureSpec, RunSpec
 from benchctl.errors import (
     EXIT_INTERRUPTED,
@@ -38,6 +39,7 @@ class Rec:
     error: str | None = None
     decoder: Any = field(default_factory=lambda: SimpleNamespace(frames=10, sync_losses=1))
     retryable: bool = True
+    readback: Any = None
 
 
 class FakeBackend:
@@ -95,6 +97,8 @@ class FakeBackend:
             return Rec(spec, "failed", "DeviceTimeout: no reply")
         if act == "mismatch":
             return Rec(spec, "failed", "REG 0x2C = 0x0A, expected 0x0F", retryable=False)
+        if act == "hsi":  # the MCU said STAT? CLK=HSI: the read-back carries the warning
+            return Rec(spec, "complete", readback=SimpleNamespace(notes=[HSI_NOTE]))
         return Rec(spec, "complete")
 
     def failed_record(self, spec: RunSpec, bench: BenchConfig, reason: str) -> Rec:
@@ -183,6 +187,17 @@ def test_all_complete_files_and_journal(tmp_path: Path) -> None:
     assert out["r00"].frames == 10 and out["r00"].sync_losses == 1 and out["r00"].bench == "a"
     ctx_saved = json.loads((tmp_path / "runs" / "0000_r00.h5").read_text())["context"]
     assert ctx_saved["bench_name"] == "a" and ctx_saved["attempt"] == 1
+
+
+def test_a_device_warning_reaches_the_console_not_only_the_run_file(tmp_path: Path) -> None:
+    """Issue 23 item 8: a run whose MCU is on its HSI (and passes its clock check) is said on
+    the console while the campaign runs; before, the warning was only in the run file."""
+    be = FakeBackend({"r01": ["hsi"]})
+    ctx = _ctx(tmp_path, be)
+    out = execute(ctx, _specs(3), [(_bench("a"), be.connect(_bench("a")))])
+    assert [o.status for o in out.values()] == ["complete"] * 3
+    notes = ctx.reporter.notes()  # type: ignore[attr-defined]
+    assert notes == [f"[a] run r01: {HSI_NOTE}"]
 
 
 def test_failed_attempt_then_success_reconnects_and_keeps_the_failed_file(tmp_path: Path) -> None:

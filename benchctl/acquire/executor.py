@@ -230,6 +230,8 @@ class _Worker:
                 )
             status = record_status(record)
             nums = record_numbers(record)
+            for msg in getattr(getattr(record, "readback", None), "notes", None) or ():
+                ctx.reporter.note(f"[{name}] run {spec.run_id}: {msg}")  # e.g. CLK=HSI
             if getattr(record, "retryable", True) is False:  # e.g. ERR 101/102, read-back mismatch
                 retryable = False
             kind = "complete" if status == "complete" else (
