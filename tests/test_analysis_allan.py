@@ -62,8 +62,8 @@ def test_integer_samples_with_scale_and_chunks() -> None:
 
 def test_phase_blocks_equal_one_cumsum() -> None:
     y = np.random.default_rng(0).standard_normal(10_007)
-    x = phase_from_samples(y, 50.0, chunk=1000)
-    ref = np.concatenate(([0.0], np.cumsum(y - y.mean()) / 50.0))
+    x = phase_from_samples(y, 50.0, chunk=1000)  # one pass: the first block's mean removed
+    ref = np.concatenate(([0.0], np.cumsum(y - y[:1000].mean()) / 50.0))
     np.testing.assert_allclose(x, ref, rtol=0, atol=1e-12)
 
 
@@ -172,7 +172,7 @@ def test_spectral_line_is_not_classed_as_pm() -> None:
     ms = tau_grid(n)
     raw = [identify_alpha(x, int(m)) for m in ms]
     assert any(a is not None and a >= 1 for a in raw)
-    # … but the AVAR does not fall as τ⁻² on both sides, so the EDF stays a frequency type
+    # … but the noise mixture behind the intervals gives the line's bump no white-PM share
     r = allan(y, 100.0)
     assert set(r.alpha.tolist()) <= {0, -1, -2}
     assert np.all(np.isfinite(r.edf)) and r.edf.max() < 2 * r.n_samples
@@ -212,3 +212,63 @@ def test_flicker_fm_identification() -> None:
         x = phase_from_samples(y[:n], 1.0)
         found += [identify_alpha(x, m) for m in (4, 16, 64)]
     assert found.count(-1) / len(found) >= 0.85
+
+
+def test_adev_minimum_and_its_edge_note() -> None:
+    rng = np.random.default_rng(12)
+    n = 1 << 15
+    white = allan(rng.standard_normal(n), 1.0)  # still falling at the longest τ
+    mn = white.minimum
+    assert mn is not None and mn.at_edge and mn.note is not None and "still falling" in mn.note
+    assert mn.tau_s == white.tau_s[-1] and mn.low_g <= mn.adev_g <= mn.high_g
+    walk = allan(rng.standard_normal(n) + 0.01 * np.cumsum(rng.standard_normal(n)), 1.0)
+    mn = walk.minimum
+    assert mn is not None and not mn.at_edge and mn.note is None
+    k = int(np.argmin(walk.adev_g))
+    assert mn.adev_g == walk.adev_g[k] and mn.low_g <= walk.ci_low_g[k]
+    assert mn.high_g >= walk.ci_high_g[k]  # the simultaneous upper limit is the wider one
+    assert "minimum" in walk.to_dict() and walk.to_dict()["minimum"]["tau_s"] == mn.tau_s
+
+
+def _exact_skew(c: np.ndarray, n_samples: int, m: int) -> float:
+    """8 tr C³ / (2 tr C²)^1.5 from the full Toeplitz covariance C of the z_i."""
+    from benchctl.analysis.allan.edf import KERNELS, d_lag
+
+    nt = n_samples + 1 - 2 * m
+    lags = np.arange(-(nt - 1), nt, dtype=float)
+    col = sum(ci * d_lag(k, lags, m, m) for ci, k in zip(c, KERNELS, strict=True) if ci)
+    idx = np.arange(nt)
+    cm = col[(idx[:, None] - idx[None, :]) + nt - 1]
+    return float(8 * np.sum((cm @ cm) * cm) / (2 * np.sum(cm * cm)) ** 1.5)
+
+
+@pytest.mark.slow
+def test_nystrom_skewness_of_mixtures() -> None:
+    # the interval shape of a mixture: its Nyström skewness (node spacing ≤ m/4) within 1.6 %
+    # of the full-matrix value (2049 second differences; measured ≤ 1.51 %, white FM, m = 32)
+    from benchctl.analysis.allan.edf import mixture_moments
+
+    for m in (32, 64):
+        n = 2048 + 2 * m - 1
+        for c in ([0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [0, 1, 0.5, 0.01], [0, 1, 0, 0.02]):
+            cv = np.array(c, dtype=float)
+            got = mixture_moments(cv, n, m)[2]
+            assert got is not None
+            assert got == pytest.approx(_exact_skew(cv, n, m), rel=0.016), (m, c)
+    # nodes too coarse (spacing 8 > m/4): no Nyström shape, the chi-square one is used
+    assert mixture_moments(np.array([0, 1.0, 0, 0]), 2048 + 31, 16)[2] is None
+
+
+def test_held_samples_left_out_of_the_noise_mixture() -> None:
+    # white updates at 100 Hz read 32× each at 3200 Hz: the held samples are no power law;
+    # fitted to them the mixture is pure flicker (every label -1), left out it is white
+    y = np.repeat(np.random.default_rng(5).standard_normal(4096), 32)
+    whole = allan(y, 3200.0)
+    assert np.all(whole.alpha == -1) and whole.warnings
+    lo = 4 / 100.0
+    cut = allan(y, 3200.0, composition_tau_min_s=lo)
+    above = cut.tau_s >= lo
+    assert np.all(cut.alpha[above][:-1] == 0)
+    assert cut.composition["N"] > 10 * cut.composition["B"]
+    assert cut.warnings == (f"tau < {lo:g} s was left out of the noise mixture behind the Allan "
+                            "intervals; the intervals there assume the mixture extrapolated",)

@@ -1,12 +1,13 @@
-"""``update_rate`` (the bench's formula: payload ÷ 24·mean repeats) is checked against the
-phase-connected fit: when they disagree beyond their standard errors the run gets a note
-(report.html, report.json ``notes``) instead of a silently biased headline rate."""
+"""``update_rate_mean_repeats`` (payload ÷ 24·mean repeats) is checked against the phase-connected
+``update_rate``: when they disagree beyond their standard errors the run gets a note qualifying
+the mean-repeats number (report.html, report.json ``notes`` and the metric's ``caveats``)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from benchctl.analysis.rate.headline import MEAN_NOTE_PREFIX
 from benchctl.analysis.rate.repeats import repeat_stats_from_histogram
 from benchctl.report.compute.outcome import from_run_analysis
 from tests.sim_runs import paper_bench, sim_run
@@ -36,16 +37,21 @@ def test_interference_biases_the_mean_estimate_and_the_run_says_so() -> None:
     ra, truth = _run(coupling=True)
     assert ra.update_rate.update_rate_hz == pytest.approx(truth.update_rate_hz, rel=1e-5)
     assert abs(ra.effective_update_hz_mean / truth.update_rate_hz - 1) > 1e-3
-    notes = from_run_analysis(ra).notes
-    assert any(n.startswith("update_rate from the mean repeats") and "use update_rate_fit" in n
-               for n in notes), notes
+    out = from_run_analysis(ra)
+    notes = out.notes
+    mean_notes = [n for n in notes if n.startswith(MEAN_NOTE_PREFIX)]
+    assert len(mean_notes) == 1 and "the headline is the phase-connected rate" in mean_notes[0]
+    assert out.caveats["update_rate_mean_repeats"] == mean_notes
+    # the headline is the phase-connected fit, with its standard error
+    assert out.metrics["update_rate"] == pytest.approx(truth.update_rate_hz, rel=1e-5)
+    assert out.uncertainty["update_rate"].stderr == ra.update_rate.update_rate_stderr_hz
 
 
 def test_no_note_when_the_mean_estimate_agrees() -> None:
     ra, truth = _run(coupling=False)
     assert ra.update_rate.update_rate_hz == pytest.approx(truth.update_rate_hz, rel=1e-5)
     notes = from_run_analysis(ra).notes
-    assert not any(n.startswith("update_rate from the mean repeats") for n in notes), notes
+    assert not any(n.startswith(MEAN_NOTE_PREFIX) for n in notes), notes
 
 
 # ------------------------------------------- issue 19, finding 7: at the analysis level
@@ -81,7 +87,7 @@ def test_headline_from_the_torn_events_when_reads_do_not_oversample() -> None:
 
 
 def _mean_note(ra) -> bool:  # type: ignore[no-untyped-def]
-    return any(n.startswith("the bench's formula with the mean repeats") for n in ra.notes)
+    return any(n.startswith(MEAN_NOTE_PREFIX) for n in ra.notes)
 
 
 @pytest.mark.slow

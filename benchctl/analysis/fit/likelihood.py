@@ -10,11 +10,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import nnls
 from scipy.special import chdtri
 
 from benchctl.analysis.allan.deviation import AllanResult
 from benchctl.analysis.allan.edf import KERNELS, avar_cov_basis
+from benchctl.analysis.allan.gamma import gamma_irls, gamma_loglik
+from benchctl.analysis.allan.limits import avar_limits, sidak_risk
 from benchctl.analysis.fit.model import (
     CONTRADICTION_FLOOR,
     CONTRADICTION_POINT,
@@ -43,22 +44,25 @@ class FitProblem:
     basis: np.ndarray  # covariance basis (kernels, kernels, points, points), g⁴ per unit²
     floor: float = SYSTEMATIC_FLOOR  # systematic floor of the envelope
     env: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (d, edf, g) of all points
+    env_tau: np.ndarray | None = None  # τ (s) of the points of ``env``
 
     def subset(self, keep: np.ndarray) -> FitProblem:
         """The kept points; the envelope still uses every point of the fit range."""
         return FitProblem(self.names, self.tau[keep], self.d[keep], self.edf[keep],
                         self.g[keep], self.scale, self.kernel_c,
                         self.basis[:, :, keep][:, :, :, keep], self.floor,
-                        self.env if self.env is not None else (self.d, self.edf, self.g))
+                        self.env if self.env is not None else (self.d, self.edf, self.g),
+                        self.env_tau if self.env_tau is not None else self.tau)
 
     def upper(self) -> np.ndarray:
         """Envelope (scaled units): no term alone above the simultaneous upper limit of any
-        point in the fit range (excluded points included), each at the one-sided level
-        1 - :data:`ENVELOPE_RISK`/points with its EDF and the systematic floor,
-        ν_eff = 1/(1/ν + f²/2) — a correct model exceeds one of them in ≤ 1 % of records."""
+        point in the fit range (excluded points included): the data's simultaneous
+        1 - :data:`ENVELOPE_RISK` upper limits (Šidák over the points, chi-square on each
+        point's EDF with the systematic floor: :func:`benchctl.analysis.allan.limits.
+        avar_limits`) — a correct model exceeds one of them in ≤ 1 % of records."""
         d, edf, g = self.env if self.env is not None else (self.d, self.edf, self.g)
-        nu = 1.0 / (1.0 / edf + self.floor**2 / 2.0)
-        hi = d * nu / chdtri(nu, 1.0 - ENVELOPE_RISK / d.size)  # χ² quantile
+        _, hi = avar_limits(d, edf, sidak_risk(ENVELOPE_RISK, d.size), self.floor,
+                            upper_only=True)
         return np.min(hi[:, None] / g, axis=0)
 
     def mu(self, theta: np.ndarray) -> np.ndarray:
@@ -79,28 +83,6 @@ class FitProblem:
         return cov * np.outer(ratio, ratio) + np.diag((floor * mu) ** 2)
 
 
-def _nnls_box(a: np.ndarray, b: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """min ‖a x - b‖ subject to 0 ≤ x ≤ upper (NNLS, then clamp violators and re-solve)."""
-    fixed = np.zeros(a.shape[1], dtype=bool)
-    x = np.zeros(a.shape[1])
-    for _ in range(a.shape[1] + 1):
-        free = ~fixed
-        rhs = b - a[:, fixed] @ upper[fixed]
-        x_free = nnls(a[:, free], rhs)[0] if free.any() else np.zeros(0)
-        x = np.where(fixed, upper, 0.0)
-        x[free] = x_free
-        over = free & (x > upper)
-        if not over.any():
-            return x
-        fixed |= over
-    return np.minimum(x, upper)
-
-
-def _loglik(d: np.ndarray, mu: np.ndarray, nu: np.ndarray) -> float:
-    """Gamma (scaled chi-square) log-likelihood of AVAR points, constants dropped."""
-    return float(-0.5 * np.sum(nu * (np.log(mu) + d / mu)))
-
-
 def _fit_gamma(
     p: FitProblem,
     active: np.ndarray,
@@ -111,30 +93,18 @@ def _fit_gamma(
     iterations: int = 50,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Maximum-likelihood θ (``active`` terms only, θ ≥ 0 and, when ``bounded``, ≤ the
-    envelope) by Fisher scoring (IRLS) for AVAR_i ~ μ_i·χ²_ν/ν, μ = Σ_j θ_j g_j(τ). ``nu``
-    fixed, or ``None``: ν_i from the model's own covariance plus floor (updated each step);
-    ``weights`` (0…1, robust stage) multiply ν. Returns (θ, ν_eff) (unweighted ν)."""
+    envelope) by Fisher scoring (:func:`benchctl.analysis.allan.gamma.gamma_irls`) for
+    AVAR_i ~ μ_i·χ²_ν/ν, μ = Σ_j θ_j g_j(τ). ``nu`` fixed, or ``None``: ν_i from the model's
+    own covariance plus floor (updated each step); ``weights`` (0…1, robust stage) multiply ν.
+    Returns (θ, ν_eff) (unweighted ν)."""
     upper = p.upper() if bounded else np.full(len(p.names), np.inf)
-    rw = np.ones(p.d.size) if weights is None else weights
-    theta = np.zeros(len(p.names))
-    w0 = rw / p.d  # start: equal relative weights
-    theta[active] = _nnls_box(p.g[:, active] * w0[:, None], rw, upper[active])
-    mu = p.mu(theta)
-    for _ in range(iterations):
-        cur = (nu if nu is not None else _nu_eff(p, theta, floor)) * rw
-        w = np.sqrt(cur / 2.0) / mu
-        new = np.zeros_like(theta)
-        new[active] = _nnls_box(p.g[:, active] * w[:, None], p.d * w, upper[active])
-        ll0 = _loglik(p.d, mu, cur)
-        for _half in range(12):  # step halving keeps the likelihood from decreasing
-            if _loglik(p.d, p.mu(new), cur) >= ll0 - 1e-12 * abs(ll0):
-                break
-            new = 0.5 * (new + theta)
-        done = bool(np.all(np.abs(new - theta) <= 1e-8 * np.abs(theta)))
-        theta, mu = new, p.mu(new)
-        if done:
-            break
-    return theta, (nu if nu is not None else _nu_eff(p, theta, floor))
+
+    def nu_of(theta: np.ndarray) -> np.ndarray:
+        return nu if nu is not None else _nu_eff(p, theta, floor)
+
+    theta = gamma_irls(p.d, p.g, nu_of, active=active, upper=upper, weights=weights,
+                       iterations=iterations)
+    return theta, nu_of(theta)
 
 
 def _nu_eff(p: FitProblem, theta: np.ndarray, floor: float) -> np.ndarray:
@@ -219,7 +189,7 @@ def _lr_stats(p: FitProblem, active: np.ndarray, floor: float
     Rotnitzky–Jewell correction for the correlation the independent-gamma likelihood ignores.
     Returns (θ, ν, Λ*, robust sd of θ)."""
     theta, nu = _fit_gamma(p, active, None, floor)
-    ll = _loglik(p.d, p.mu(theta), nu)
+    ll = gamma_loglik(p.d, p.mu(theta), nu)
     naive, robust = _robust_var(p, theta, nu, floor, active)
     lam = np.zeros(len(p.names))
     sd = np.zeros(len(p.names))
@@ -230,9 +200,19 @@ def _lr_stats(p: FitProblem, active: np.ndarray, floor: float
         without = active.copy()
         without[j] = False
         th0, _ = _fit_gamma(p, without, nu, floor)
-        lr = max(0.0, 2.0 * (ll - _loglik(p.d, p.mu(th0), nu)))
+        lr = max(0.0, 2.0 * (ll - gamma_loglik(p.d, p.mu(th0), nu)))
         lam[j] = min(LR_CLIP, lr * min(1.0, naive[k] / robust[k]) if robust[k] > 0 else lr)
     return theta, nu, lam, sd
+
+
+def _gross(p: FitProblem, j: int, theta_j: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(mask of the fit range's points below term ``j`` alone's 0.1 % quantile, r, ν) at
+    scaled coefficient ``theta_j`` (see :func:`_contradiction`)."""
+    d, edf, g = p.env if p.env is not None else (p.d, p.edf, p.g)
+    f = min(p.floor, CONTRADICTION_FLOOR)
+    nu = 1.0 / (1.0 / edf + f * f / 2.0)
+    r = d / np.maximum(theta_j * g[:, j], 1e-300)
+    return r < chdtri(nu, 1.0 - CONTRADICTION_POINT) / nu, r, nu
 
 
 def _contradiction(p: FitProblem, j: int, theta_j: float) -> float:
@@ -244,14 +224,16 @@ def _contradiction(p: FitProblem, j: int, theta_j: float) -> float:
     (statistical residuals of a dominant term do not count; they are the fit's χ²). ν_i: the
     point's EDF with the fit's floor, at most :data:`CONTRADICTION_FLOOR` (excess power
     elsewhere must not hide points that lie far below a term)."""
-    d, edf, g = p.env if p.env is not None else (p.d, p.edf, p.g)
-    f = min(p.floor, CONTRADICTION_FLOOR)
-    nu = 1.0 / (1.0 / edf + f * f / 2.0)
-    r = d / np.maximum(theta_j * g[:, j], 1e-300)
-    gross = r < chdtri(nu, 1.0 - CONTRADICTION_POINT) / nu  # below the term's 0.1 % quantile
+    gross, r, nu = _gross(p, j, theta_j)
     if np.count_nonzero(gross) < 2:  # one extreme point alone is a fluctuation, not a verdict
         return 0.0
     return float(np.sum(np.where(gross, nu * (r - 1.0 - np.log(r)), 0.0)))
+
+
+def contradicting_tau(p: FitProblem, j: int, theta_j: float) -> np.ndarray:
+    """τ (s) of the points that contradict term ``j`` at scaled coefficient ``theta_j``."""
+    tau = p.env_tau if p.env_tau is not None else p.tau
+    return tau[_gross(p, j, theta_j)[0]]
 
 
 def _contradiction_limit(p: FitProblem) -> float:
@@ -270,23 +252,30 @@ def _largest_uncontradicted(p: FitProblem, j: int, theta_j: float) -> float:
     return lo
 
 
+Contradicted = dict[int, tuple[float, np.ndarray, bool]]
+"""Per contradicted term index: (scaled coefficient when it was found contradicted, τ in s
+of the points that contradicted it, True when it was the last term and was kept reduced)."""
+
+
 def backward_eliminate(
     p: FitProblem, floor: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[int, tuple[float, float, float]]]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[int, tuple[float, float, float]],
+           Contradicted]:
     """Backward elimination: drop the term furthest below its :data:`SUPPORT_THRESHOLD` and
     refit, until every remaining term passes; then a passing term that the data contradict
     (:func:`_contradiction` above the 1 % limit) is dropped too, with the largest
     uncontradicted value as its bound, and the rest refitted (a contradicted last term is kept
-    at its largest uncontradicted value). Returns the final (θ, Λ*, 1σ of θ) and, per dropped
-    term index, (θ, 1σ, Λ*) defining its upper bound θ + 2σ."""
+    at its largest uncontradicted value). Returns the final (θ, Λ*, 1σ of θ), per dropped
+    term index (θ, 1σ, Λ*) defining its upper bound θ + 2σ, and the contradicted terms."""
     active = np.ones(len(p.names), dtype=bool)
     dropped: dict[int, tuple[float, float, float]] = {}
+    contradicted: Contradicted = {}
     limit = _contradiction_limit(p)
     while True:
         theta, _nu, lam, sd = _lr_stats(p, active, floor)
         idx = np.flatnonzero(active)
         if idx.size == 0:
-            return theta, lam, sd, dropped
+            return theta, lam, sd, dropped, contradicted
         margin = np.array([lam[j] / SUPPORT_THRESHOLD[p.names[j]] for j in idx])
         j = int(idx[np.argmin(margin)])
         if margin.min() < 1.0:
@@ -295,12 +284,14 @@ def backward_eliminate(
             continue
         contra = np.array([_contradiction(p, int(k), float(theta[k])) for k in idx])
         if contra.max() <= limit:
-            return theta, lam, sd, dropped
+            return theta, lam, sd, dropped, contradicted
         j = int(idx[np.argmax(contra)])
+        contradicted[j] = (float(theta[j]), contradicting_tau(p, j, float(theta[j])),
+                           bool(idx.size == 1))
         if idx.size == 1:  # the last term stays, reduced to its largest uncontradicted value
             theta[j] = _largest_uncontradicted(p, j, float(theta[j]))
             sd[j] = min(sd[j], theta[j])
-            return theta, lam, sd, dropped
+            return theta, lam, sd, dropped, contradicted
         dropped[j] = (_largest_uncontradicted(p, j, float(theta[j])), 0.0, float(lam[j]))
         active[j] = False
 

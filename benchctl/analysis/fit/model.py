@@ -11,14 +11,12 @@ import numpy as np
 
 from benchctl.analysis._base import Result
 from benchctl.analysis.allan.deviation import AllanResult
+from benchctl.analysis.allan.mixture import SYSTEMATIC_FLOOR
 
 TERMS: tuple[str, ...] = ("Q", "N", "B", "K", "R")
 UNITS: dict[str, str] = {"Q": "g·s", "N": "g/√Hz", "B": "g", "K": "g/√s", "R": "g/s"}
 _FLICKER = 2.0 * math.log(2.0) / math.pi
 
-SYSTEMATIC_FLOOR = 0.02
-"""Stated minimum systematic relative error of each AVAR point (2 % in AVAR, 1 % in ADEV):
-EDF/kernel approximations; added in quadrature, ν_eff = 1/(1/ν + f²/2)."""
 SUPPORT_THRESHOLD: dict[str, float] = {"Q": 4.0, "N": 4.0, "B": 4.0, "K": 4.0, "R": 4.0}
 """Adjusted likelihood-ratio statistic Λ* a term needs to be *supported* (per term; all 4.0,
 ≈ 2.3 % for the nominal ½χ²₀ + ½χ²₁). Calibration by simulation (300 records each of white and
@@ -29,8 +27,8 @@ GOF_THRESHOLD = 3.0
 describe the data."""
 ENVELOPE_RISK = 0.01
 """Simultaneous risk of the envelope: no term alone may exceed any point's upper limit at the
-one-sided level 1 - 0.01/points (Bonferroni), so a supported term never sits significantly
-above the data (the 68 % limit itself is exceeded by a correct model at ~16 % of points)."""
+one-sided level 0.99^(1/points) (Šidák), so a supported term never sits significantly above
+the data (the 68 % limit itself is exceeded by a correct model at ~16 % of points)."""
 LR_CLIP = 1e9
 """Λ* is reported at most this large (removing a dominant term changes ℓ by ~10³⁰⁰)."""
 CONTRADICTION_RISK = 0.01
@@ -77,8 +75,9 @@ class Ieee952Fit(Result):
     ``white_density_one_sided_ug_rthz`` = √2·N in µg/√Hz (comparable to the PSD's ASD).
 
     ``chi2_per_dof``: goodness of fit (full AVAR covariance, stated floor only) of the final
-    model on the points used; ``model_adequate`` False when it exceeds
-    :data:`GOF_THRESHOLD` or points had to be excluded; ``systematic_floor`` the relative AVAR
+    model on the points used, with ``dof`` = points used - fitted (non-zero) terms (≥ 1);
+    ``model_adequate`` False when it exceeds :data:`GOF_THRESHOLD` or points had to be
+    excluded; ``systematic_floor`` the relative AVAR
     error actually added (≥ :data:`SYSTEMATIC_FLOOR`, raised to make χ²/dof = 1 when the
     model is inadequate); ``excluded_tau_s`` τ points (s) left out as not described by the
     power-law model; ``warnings`` human-readable text for the report."""
@@ -93,6 +92,7 @@ class Ieee952Fit(Result):
     systematic_floor: float = SYSTEMATIC_FLOOR
     excluded_tau_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     warnings: tuple[str, ...] = ()
+    dof: int | None = None
 
     def model_avar_g2(self, tau_s: np.ndarray) -> np.ndarray:
         """Fitted AVAR (g²) at ``tau_s`` (supported terms only)."""

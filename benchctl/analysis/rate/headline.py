@@ -28,6 +28,8 @@ from benchctl.analysis.rate.update_rate import UpdateRateEstimate
 #: standard errors of the mean-repeats rate its difference from the headline may reach
 #: before a note (its stated error is conservative: spread 0.73–0.84 of it on the simulator)
 MEAN_RATE_SIGMAS = 2.0
+#: how :func:`mean_repeats_note` begins (the report attaches that note to the mean-repeats rate)
+MEAN_NOTE_PREFIX = "the bench's formula with the mean repeats"
 
 
 def headline_update_rate(
@@ -68,7 +70,7 @@ def mean_repeats_note(
     diff = mean_hz - headline_hz
     if abs(diff) <= MEAN_RATE_SIGMAS * se:
         return None
-    return (f"the bench's formula with the mean repeats gives {mean_hz:.6g} Hz, "
+    return (f"{MEAN_NOTE_PREFIX} gives {mean_hz:.6g} Hz, "
             f"{100 * diff / headline_hz:+.2f} % ± {100 * se / headline_hz:.2f} % "
             f"({abs(diff) / se:.1f} standard errors) from the phase-connected update rate "
             f"{headline_hz:.7g} ± {headline_stderr_hz or 0.0:.2g} Hz: merges of equal "

@@ -17,6 +17,7 @@ import csv
 import io
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -84,17 +85,29 @@ def samples_curve(run: RunReport) -> Curve:
                  attrs={"frame_rate_hz": float(rate), "lsb_per_g": lsb_per_g})
 
 
+#: the uncertainty columns of metrics.csv (empty where the metric has none of that kind)
+UNCERTAINTY_COLUMNS = ("uncertainty", "stderr", "low", "high", "confidence", "upper_bound")
+
+
 def metrics_csv_text(runs: Sequence[RunReport]) -> str:
-    """Every metric of every run: ``index,run_id,metric,value,unit`` (full precision)."""
+    """Every metric of every run: ``index,run_id,metric,value,unit`` and its uncertainty
+    (``uncertainty`` = its kind, ``stderr``, ``low``, ``high``, ``confidence``,
+    ``upper_bound``: :class:`benchctl.report.model.Uncertainty`), full precision; a fit term
+    the data do not support has an empty value and its ``upper_bound``."""
+    def cell(v: object) -> object:
+        return "" if v is None else repr(v) if isinstance(v, float) else v
+
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["index", "run_id", "metric", "value", "unit"])
+    w.writerow(["index", "run_id", "metric", "value", "unit", *UNCERTAINTY_COLUMNS])
     for r in runs:
         for name, m in METRICS.items():
-            v = r.metrics.get(name)
-            if v is not None:
-                w.writerow([r.index, r.run_id, name, repr(v) if isinstance(v, float) else v,
-                            m.unit])
+            v, u = r.metrics.get(name), r.uncertainty.get(name)
+            if v is None and u is None:
+                continue
+            extra = [""] * len(UNCERTAINTY_COLUMNS) if u is None else [
+                u.kind, *(cell(getattr(u, k)) for k in UNCERTAINTY_COLUMNS[1:])]
+            w.writerow([r.index, r.run_id, name, cell(v), m.unit, *extra])
     return buf.getvalue()
 
 
@@ -115,10 +128,15 @@ def _terms_from_attrs(attrs: dict) -> dict[str, NoiseTerm]:
 
 
 class _FitView:
-    """The fit terms as :func:`benchctl.report.tools.kalibr.kalibr_yaml` reads them."""
+    """The fit terms and its adequacy (curve attributes) as
+    :func:`benchctl.report.tools.kalibr.kalibr_yaml` reads them."""
 
-    def __init__(self, terms: dict[str, NoiseTerm]) -> None:
+    def __init__(self, terms: dict[str, NoiseTerm], attrs: dict[str, Any]) -> None:
         self.terms = terms
+        adequate = attrs.get("model_adequate")
+        self.model_adequate = None if adequate is None else bool(adequate)
+        chi = attrs.get("chi2_per_dof")
+        self.chi2_per_dof = None if chi is None else float(chi)
 
 
 def export_runs(runs: Sequence[RunReport], out_dir: Path, what: Sequence[str],
@@ -154,6 +172,6 @@ def export_runs(runs: Sequence[RunReport], out_dir: Path, what: Sequence[str],
             rate = r.metrics.get("update_rate") or r.metrics.get("frame_rate")
             if fit is None or not rate:
                 raise ConfigError(f"run {r.index} {r.run_id}: no IEEE 952 fit, no imu.yaml")
-            text = kalibr_yaml(_FitView(_terms_from_attrs(fit.attrs)), float(rate))
+            text = kalibr_yaml(_FitView(_terms_from_attrs(fit.attrs), fit.attrs), float(rate))
             written.append(_write(out_dir / f"{key}.imu.yaml", text))
     return written
