@@ -16,10 +16,12 @@ from typing import Annotated
 
 import typer
 
+from benchctl.commands.options import NoCacheOption
 from benchctl.errors import EXIT_RUNS_FAILED, ConfigError
 
 
-def _runs(path: Path, jobs: int | None) -> tuple[list, str]:  # type: ignore[type-arg]
+def _runs(path: Path, jobs: int | None,
+          use_cache: bool = True) -> tuple[list, str]:  # type: ignore[type-arg]
     if path.is_file():
         from benchctl.report.tools.analyze_run import analyse_run_file
 
@@ -28,7 +30,7 @@ def _runs(path: Path, jobs: int | None) -> tuple[list, str]:  # type: ignore[typ
         raise ConfigError(f"{path}: not found (expected a results directory or a run file)")
     from benchctl.report.service import build_report
 
-    report, _ = build_report(path, jobs=jobs)
+    report, _ = build_report(path, jobs=jobs, use_cache=use_cache)
     return report.runs, report.results_dir
 
 
@@ -56,6 +58,7 @@ def register(app: typer.Typer) -> None:
         as_json: Annotated[
             bool, typer.Option("--json", help="print a machine-readable JSON document")
         ] = False,
+        no_cache: NoCacheOption = False,
     ) -> None:
         """Compare the metrics of two results directories or run files."""
         from benchctl.report.tools import compare as cmp_mod
@@ -63,8 +66,8 @@ def register(app: typer.Typer) -> None:
         tolerances = cmp_mod.parse_tolerances(tolerance or [])
         if out is not None and out.suffix.lower() not in (".html", ".htm"):
             raise ConfigError(f"--out {out}: not allowed (allowed: a FILE.html)")
-        runs_a, label_a = _runs(a, jobs)
-        runs_b, label_b = _runs(b, jobs)
+        runs_a, label_a = _runs(a, jobs, not no_cache)
+        runs_b, label_b = _runs(b, jobs, not no_cache)
         cmp = cmp_mod.compare_runs(runs_a, runs_b, tolerances)
         if as_json:
             print(json.dumps(cmp_mod.comparison_json(cmp), indent=2, allow_nan=False))

@@ -12,6 +12,7 @@ from typing import Annotated
 
 import typer
 
+from benchctl.commands.options import NoCacheOption
 from benchctl.errors import EXIT_RUNS_FAILED, ConfigError
 
 
@@ -37,6 +38,7 @@ def register(app: typer.Typer) -> None:
             int | None, typer.Option("--jobs", "-j", min=1, help="worker processes "
                                      "(results directory; default: number of CPUs)")
         ] = None,
+        no_cache: NoCacheOption = False,
     ) -> None:
         """Write a run's (or a campaign's) curves, samples and metrics for other tools."""
         from benchctl.report.service import build_report
@@ -48,7 +50,7 @@ def register(app: typer.Typer) -> None:
         if source.is_file():
             runs = [analyse_run_file(source)]
         else:
-            runs = build_report(source, jobs=jobs)[0].runs
+            runs = build_report(source, jobs=jobs, use_cache=not no_cache)[0].runs
         paths = export_runs(runs, out or Path("export"), what or ["adev", "psd", "metrics"],
                             fmt, kalibr)
         for p in paths:

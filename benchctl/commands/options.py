@@ -21,3 +21,11 @@ FilterOption = Annotated[
                  "(rls, lms, kalman, wavelet; repeatable), analysed after the "
                  "campaign's own analysis.filters (--set filters=[] drops those first)"),
 ]
+
+#: ``--no-cache``: analyse every run again, neither reading nor writing the result cache
+#: (benchctl.report.compute.cache)
+NoCacheOption = Annotated[
+    bool,
+    typer.Option("--no-cache", help="analyse every run again: neither reuse nor store results "
+                 "in RESULTS_DIR/.cache"),
+]

@@ -1,6 +1,7 @@
 """``benchctl report [RESULTS_DIR] [--check] [--jobs N] [--out DIR] [--set K=V] [--filter F]``.
 
-Re-analyses every run of a results directory from its raw bytes (in parallel), writes
+Analyses every run of a results directory from its raw bytes (in parallel; a run whose
+result is in RESULTS_DIR/.cache under the same file, settings and code is reused), writes
 report.html, report.json and summary.csv, prints the run table, and with ``--check`` judges
 the campaign's ``limits:`` and ``expect:`` (exit 1 when one fails). Thin: the work is in
 :mod:`benchctl.report.service`.
@@ -14,7 +15,7 @@ from typing import Annotated
 
 import typer
 
-from benchctl.commands.options import FilterOption, SetOption
+from benchctl.commands.options import FilterOption, NoCacheOption, SetOption
 from benchctl.errors import EXIT_OK, EXIT_RUNS_FAILED
 
 
@@ -53,13 +54,19 @@ def register(app: typer.Typer) -> None:
             typer.Option("-k", help="report only runs matching: key=value on settings or a "
                          "substring (repeatable; all must match)"),
         ] = None,
+        no_cache: NoCacheOption = False,
     ) -> None:
         """Analyse a campaign's runs from their raw data and write the report."""
         from benchctl.report.compute.options import make_selection, parse_filters, parse_sets
         from benchctl.report.compute.pool import check_interrupted, interrupt_on_signals
         from benchctl.report.progress import report_progress
         from benchctl.report.render.terminal import print_report
-        from benchctl.report.service import build_report, print_check, write_outputs
+        from benchctl.report.service import (
+            build_report,
+            print_cache_line,
+            print_check,
+            write_outputs,
+        )
 
         with interrupt_on_signals():  # SIGINT/SIGTERM: workers ended, no temp file left, 130
             selection = make_selection(only, select)
@@ -67,8 +74,9 @@ def register(app: typer.Typer) -> None:
             with report_progress() as progress:
                 report, info = build_report(results_dir, jobs=jobs, sets=parse_sets(sets or []),
                                             selection=selection, progress=progress,
-                                            filters=extra)
+                                            filters=extra, use_cache=not no_cache)
             check_interrupted()
+            print_cache_line(report.cache, sys.stderr)
             written = write_outputs(report, out)
         print_report(report, sys.stdout)
         if report.selection:

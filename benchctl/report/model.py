@@ -204,6 +204,9 @@ class CampaignReport:
     #: notes about the campaign as a whole: the campaign copy's provenance, and run notes
     #: that every analysed run had (:mod:`benchctl.report.compute.notes`), once
     notes: list[str] = field(default_factory=list)
+    #: the result cache's lookups (:meth:`benchctl.report.compute.cache.store.ResultCache.
+    #: summary`; None: not used, ``--no-cache``); not part of the report files
+    cache: dict[str, Any] | None = None
 
     @property
     def good_runs(self) -> list[RunReport]:

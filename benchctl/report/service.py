@@ -14,6 +14,7 @@ from benchctl.errors import ConfigError, OutputError
 from benchctl.report.compute import batch
 from benchctl.report.compute import expect as expect_mod
 from benchctl.report.compute import limits as limits_mod
+from benchctl.report.compute.cache.store import cache_for
 from benchctl.report.compute.campaign_info import (
     CampaignInfo,
     campaign_copy_for,
@@ -51,7 +52,7 @@ def versions() -> dict[str, str]:
 def build_report(results_dir: Path | None, *, jobs: int | None = None,
                  sets: dict[str, Any] | None = None, selection: Selection | None = None,
                  progress: Callable[[int, int], None] | None = None,
-                 filters: Sequence[Any] = ()) -> tuple[
+                 filters: Sequence[Any] = (), use_cache: bool = True) -> tuple[
         CampaignReport, CampaignInfo]:
     """Find, check and analyse every run of ``results_dir``; ConfigError (exit 2) on bad input.
 
@@ -63,7 +64,9 @@ def build_report(results_dir: Path | None, *, jobs: int | None = None,
     ``sets``: ``--set`` overrides of the analysis settings (:mod:`benchctl.report.compute.options`);
     ``filters``: ``--filter`` specs, appended to the settings' ``filters``;
     ``selection``: only the runs it matches are analysed and reported; ``progress``: passed to
-    :func:`benchctl.report.compute.batch.analyse_files`.
+    :func:`benchctl.report.compute.batch.analyse_files`; ``use_cache``: reuse and store run
+    results in ``<results dir>/.cache`` (:mod:`benchctl.report.compute.cache`; the lookups
+    are counted in ``CampaignReport.cache``).
     """
     folder = batch.resolve_results_dir(results_dir)
     paths = batch.discover_run_files(folder)
@@ -97,8 +100,9 @@ def build_report(results_dir: Path | None, *, jobs: int | None = None,
     info = load_campaign_info(copy, first.campaign_yaml, str(first.path))
     info.notes += campaign_copy_notes(copy, readable)
     settings = apply_overrides(info.settings, sets or {}, filters).model_dump(mode="json")
+    cache = cache_for(folder) if use_cache else None
     runs = batch.analyse_files(paths, jobs=jobs, settings_override=settings, progress=progress,
-                               render=run_figures)
+                               render=run_figures, cache=cache)
     report = CampaignReport(
         results_dir=str(folder),
         campaign_name=first.spec.campaign,
@@ -108,6 +112,7 @@ def build_report(results_dir: Path | None, *, jobs: int | None = None,
         generated_utc=datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         campaign_path=info.source,
         notes=[*info.notes, *hoist_common_notes(runs)],
+        cache=None if cache is None else cache.summary(),
     )
     report.expectations = expect_mod.evaluate(runs, info.expectations)
     report.mechanism = mechanism_verdict(report.runs)
@@ -115,6 +120,17 @@ def build_report(results_dir: Path | None, *, jobs: int | None = None,
     if selection is not None and selection.active:
         report.selection = {**(selection.to_json() or {}), "runs": len(runs), "of": total}
     return report, info
+
+
+def print_cache_line(cache: dict[str, Any] | None, stream: TextIO) -> None:
+    """One line on what the result cache gave (nothing without a cache, ``--no-cache``)."""
+    if cache is None:
+        return
+    n = cache["reused"] + cache["analysed"]
+    print(f"report: cache: {cache['reused']} of {n} runs reused from {cache['folder']}",
+          file=stream)
+    if cache.get("write_error"):
+        print(f"report: cache: results not stored ({cache['write_error']})", file=stream)
 
 
 def campaign_copy_notes(copy: Path | None, runs: list[RunData]) -> list[str]:

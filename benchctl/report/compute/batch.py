@@ -9,7 +9,8 @@ Runs are analysed in parallel by :func:`benchctl.report.compute.pool.worker_pool
 forked workers, default ``os.cpu_count()``, never outliving the report); each worker returns a
 small, picklable :class:`benchctl.report.model.RunReport` (plot arrays already reduced). With
 ``jobs == 1`` or a single run, the work runs in this process (no pickling, no extra copy of the
-interpreter).
+interpreter). With a result cache (:mod:`benchctl.report.compute.cache`), runs whose entry is
+valid are not analysed at all.
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ from benchctl.acquire import outdir
 from benchctl.acquire.runfile import read_run
 from benchctl.errors import ConfigError
 from benchctl.report.compute import pool
+from benchctl.report.compute.cache.key import entry_key, file_identity
+from benchctl.report.compute.cache.store import ResultCache
 from benchctl.report.compute.decode import decode_and_verify
 from benchctl.report.model import RunReport
 
@@ -169,38 +172,83 @@ def default_jobs() -> int:
 def analyse_files(paths: Sequence[Path], jobs: int | None = None,
                   settings_override: dict[str, Any] | None = None,
                   progress: Callable[[int, int], None] | None = None,
-                  render: Render | None = None) -> list[RunReport]:
+                  render: Render | None = None,
+                  cache: ResultCache | None = None) -> list[RunReport]:
     """Analyse every run file, ``jobs`` at a time; results in the order of ``paths``;
     ``render``: as for :func:`analyse_file`.
 
+    ``cache`` (needs ``settings_override``): a run whose entry is valid under its key
+    (:mod:`benchctl.report.compute.cache.key`) is taken from it, not analysed; every run
+    analysed completely is stored in it as soon as it is done.
     ``progress(done, total)``, when given, is called with 0 first and after each finished run
     (in this process, in completion order)."""
     jobs = default_jobs() if jobs is None else jobs
     if jobs < 1:
         raise ConfigError(f"--jobs: {jobs} is not allowed (allowed: 1 or more)")
-    args = [str(p) for p in paths]
+    total = len(paths)
     if progress is not None:
-        progress(0, len(args))
+        progress(0, total)
+    if cache is None or settings_override is None:
+        keys: list[str | None] = [None] * total
+        found: list[RunReport | None] = [None] * total
+    else:
+        keys = [cache_key(p, settings_override, render) for p in paths]
+        found = [None if k is None else cache.load(p, k) for p, k in zip(paths, keys,
+                                                                            strict=True)]
+    todo = [i for i, r in enumerate(found) if r is None]
+    if progress is not None and len(todo) < total:
+        progress(total - len(todo), total)
+    out = _analyse_some([str(paths[i]) for i in todo], jobs, settings_override, render,
+                        progress, total - len(todo), total,
+                        lambda j, r: _store(cache, paths[todo[j]], keys[todo[j]], r))
+    for i, r in zip(todo, out, strict=True):
+        found[i] = r
+    return [r for r in found if r is not None]
+
+
+def cache_key(path: Path, settings: dict[str, Any], render: Render | None) -> str | None:
+    """The cache key of one run file under ``settings`` (None: the file cannot be hashed)."""
+    try:
+        ident = file_identity(Path(path))
+    except OSError:
+        return None
+    name = None if render is None else f"{render.__module__}.{render.__qualname__}"
+    return entry_key(ident, settings, name)
+
+
+def _store(cache: ResultCache | None, path: Path, key: str | None, report: RunReport) -> None:
+    if cache is not None and key is not None and report.ok:
+        cache.save(path, key, report)
+
+
+def _analyse_some(args: list[str], jobs: int, settings_override: dict[str, Any] | None,
+                  render: Render | None, progress: Callable[[int, int], None] | None,
+                  done_before: int, total: int,
+                  finished: Callable[[int, RunReport], None]) -> list[RunReport]:
+    """:func:`analyse_file` of each of ``args`` (``jobs`` at a time); ``finished(i, report)``
+    in this process as each is done, then ``progress(done_before + done, total)``."""
     if jobs == 1 or len(args) <= 1:
         # in this process; a single long run still gets ``jobs`` (max 2) decode processes
         out = []
         for a in args:
             pool.check_interrupted()  # a signal whose exception a finaliser swallowed
             out.append(analyse_file(a, settings_override, render, decode_workers=min(jobs, 2)))
+            finished(len(out) - 1, out[-1])
             if progress is not None:
-                progress(len(out), len(args))
+                progress(done_before + len(out), total)
         return out
     # Import the analysis stack here, once: forked workers inherit it instead of each paying
     # the scipy import time (the renderer's module is imported already: ``render`` is in it).
     import benchctl.report.compute.analyse  # noqa: F401
 
     argsets = [(a, settings_override, render) for a in args]
-    finished = [0]
+    count = [0]
 
-    def done(_i: int, _report: RunReport) -> None:
-        finished[0] += 1
+    def done(i: int, report: RunReport) -> None:
+        count[0] += 1
+        finished(i, report)
         if progress is not None:
-            progress(finished[0], len(args))
+            progress(done_before + count[0], total)
 
     with pool.worker_pool(min(jobs, len(args))) as workers:
         return workers.map(analyse_file, argsets, done)
