@@ -31,7 +31,7 @@ from benchctl.analysis.beat.torn import (
     detect_torn,
     torn_indices,
 )
-from benchctl.analysis.comb.detect import fundamental_note, psd_peak_interval
+from benchctl.analysis.comb.detect import fundamental_note, spectra_peak_interval
 from benchctl.analysis.comb.expect import run_comb_check
 from benchctl.analysis.comb.lines import Comb, Lines, find_lines
 from benchctl.analysis.filtered import FilteredAnalysis, analyse_filters
@@ -53,6 +53,7 @@ from benchctl.analysis.rate.repeats import (
 from benchctl.analysis.rate.update_rate import UpdateRateEstimate, estimate_update_rate
 from benchctl.analysis.settings import AnalysisSettings
 from benchctl.analysis.spectrum.density import noise_density
+from benchctl.analysis.spectrum.shared import RecordSpectra
 from benchctl.analysis.spectrum.welch import Psd, welch_psd
 
 MAX_CHANGES_KEPT = 4_000_000
@@ -167,17 +168,16 @@ def _band(settings: AnalysisSettings, signal_nyquist_hz: float) -> tuple[float, 
     return lo * signal_nyquist_hz, hi * signal_nyquist_hz
 
 
-def _lines_and_comb(
-    psd: Psd, source: SampleSource, rate_hz: float, scale: float, s: AnalysisSettings
-) -> tuple[Lines, Comb]:
+def _lines_and_comb(psd: Psd, spectra: RecordSpectra, s: AnalysisSettings) -> tuple[Lines, Comb]:
     """Lines of the analysis PSD (for display) and the beat comb of the *sample* PSD, searched
-    on a PSD whose resolution suits the smallest spacing (:func:`psd_peak_interval`)."""
+    on a PSD whose resolution suits the smallest spacing (:func:`spectra_peak_interval`: taken
+    from the record's ``spectra``, so it is the analysis PSD itself when the segment lengths
+    agree)."""
     lines = find_lines(psd, s.peak_prominence_db, s.peak_median_window_bins, max_lines=s.max_lines)
-    comb = psd_peak_interval(
-        source, rate_hz, scale=scale, min_spacing_hz=s.comb_min_spacing_hz,
-        max_spacing_hz=s.comb_max_spacing_hz, bins_per_spacing=s.comb_bins_per_spacing,
-        min_segments=s.comb_min_segments, max_nperseg=s.comb_max_nperseg, overlap=s.overlap,
-        chunk=s.chunk_samples, alpha=s.comb_alpha, min_teeth=s.comb_min_teeth,
+    comb = spectra_peak_interval(
+        spectra, min_spacing_hz=s.comb_min_spacing_hz, max_spacing_hz=s.comb_max_spacing_hz,
+        bins_per_spacing=s.comb_bins_per_spacing, min_segments=s.comb_min_segments,
+        max_nperseg=s.comb_max_nperseg, alpha=s.comb_alpha, min_teeth=s.comb_min_teeth,
         max_teeth=s.comb_max_teeth,
     )
     return lines, comb
@@ -198,12 +198,13 @@ def _recording(
     signal_nyquist_hz: float,
     fit_min_tau_s: float | None,
 ) -> RecordingAnalysis:
-    psd = welch_psd(
-        source, rate_hz, scale=scale, nperseg=s.nperseg, overlap=s.overlap, chunk=s.chunk_samples
-    )
+    # every PSD of this record (analysis, comb, finer comb) comes from one RecordSpectra: each
+    # segment length once, the record's mean once
+    spectra = RecordSpectra(source, rate_hz, scale=scale, overlap=s.overlap, chunk=s.chunk_samples)
+    psd = spectra.psd(s.nperseg)
     band = _band(s, signal_nyquist_hz)
     nd = noise_density(psd, band, confidence=DENSITY_CONFIDENCE, line_alpha=s.density_line_alpha)
-    lines, comb = _lines_and_comb(psd, source, rate_hz, scale, s)
+    lines, comb = _lines_and_comb(psd, spectra, s)
     av: AllanResult = allan(
         source, rate_hz, scale=scale, grid=s.tau_grid, per_decade=s.tau_per_decade,
         cap_fraction=s.tau_cap_fraction, confidence=s.confidence, backend=s.allan_backend,
@@ -262,6 +263,7 @@ def _with_filters(rec: RecordingAnalysis, source: SampleSource, s: AnalysisSetti
         return rec
 
     def analyse(samples_g: Any, settings: AnalysisSettings, tau_min: float | None) -> Any:
+        # each filter's output is another record: its PSDs are its own
         return _recording(samples_g, rec.rate_hz, 1.0, "g", settings, signal_nyquist_hz,
                           tau_min)
 
@@ -324,12 +326,13 @@ def analyze_run(
     rec = _recording(spectral_src, f_frame, 1.0 / lsb_per_g, "LSB", s, nyq, min_tau)
     rec = _with_filters(rec, spectral_src, s, nyq)
     rec_raw: RecordingAnalysis | None = None
-    if s.analyse_raw:
+    if s.analyse_raw:  # its own PSDs only when torn reads were repaired: another record then
         rec_raw = (_recording(samples_lsb, f_frame, 1.0 / lsb_per_g, "LSB", s, nyq, min_tau)
                    if repaired else rec)
     torn = detect_torn(samples_lsb, f_frame, s.chunk_samples, torn_idx)
     t_psd = t_lines = None
     if not est.observable and torn.count >= s.torn_comb_min_events:  # for display only
+        # a PSD of another record (the 0/1 torn-event train), not of the samples
         t_psd = welch_psd(
             TornEventSource(samples_lsb, torn_idx), f_frame, nperseg=s.nperseg, overlap=s.overlap,
             chunk=s.chunk_samples,

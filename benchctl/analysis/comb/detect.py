@@ -50,9 +50,10 @@ from scipy.stats import t as student_t
 from benchctl.analysis._base import DEFAULT_CHUNK, SampleSource
 from benchctl.analysis.comb.lines import Comb
 from benchctl.analysis.comb.null import LEVEL_TAILS, SUB_ALPHA, gamma_isf, whiten
-from benchctl.analysis.comb.psd import comb_psd, fine_nperseg
+from benchctl.analysis.comb.psd import comb_nperseg, fine_nperseg
 from benchctl.analysis.comb.search import Candidate, SearchContext, first_stage, spacing_grid
-from benchctl.analysis.spectrum.welch import Psd, welch_psd
+from benchctl.analysis.spectrum.shared import RecordSpectra
+from benchctl.analysis.spectrum.welch import Psd
 
 #: sub-spacings Δ/m examined for the fundamental, m = 2 … MAX_SUB
 MAX_SUB = 5
@@ -309,24 +310,49 @@ def psd_peak_interval(
 
     Computes :func:`comb_psd` (resolution chosen for ``min_spacing_hz``; ``None`` → the finest
     that keeps ``min_segments`` segments, searched from 8 bins) and runs :func:`detect_comb`.
-    ``scale`` converts samples to g.
+    ``scale`` converts samples to g. :func:`spectra_peak_interval` does the same on a record
+    whose PSDs are shared with other consumers.
     """
-    psd = comb_psd(
-        source, rate_hz, scale=scale, min_spacing_hz=min_spacing_hz,
-        bins_per_spacing=bins_per_spacing, min_segments=min_segments, overlap=overlap,
-        max_nperseg=max_nperseg, chunk=chunk,
+    spectra = RecordSpectra(source, rate_hz, scale=scale, overlap=overlap, chunk=chunk)
+    return spectra_peak_interval(
+        spectra, min_spacing_hz=min_spacing_hz, max_spacing_hz=max_spacing_hz,
+        bins_per_spacing=bins_per_spacing, min_segments=min_segments, max_nperseg=max_nperseg,
+        alpha=alpha, min_teeth=min_teeth, max_teeth=max_teeth,
     )
+
+
+def spectra_peak_interval(
+    spectra: RecordSpectra,
+    *,
+    min_spacing_hz: float | None = None,
+    max_spacing_hz: float | None = None,
+    bins_per_spacing: float = 16.0,
+    min_segments: int = 4,
+    max_nperseg: int = 1 << 17,
+    alpha: float = 0.01,
+    min_teeth: int = 4,
+    max_teeth: int = 64,
+) -> Comb:
+    """:func:`psd_peak_interval` of a record's :class:`RecordSpectra` (its rate, scale,
+    overlap and blocks): the comb PSD is taken from it, so it is computed once when another
+    consumer asks for the same segment length (e.g. the analysis PSD)."""
+    nperseg = comb_nperseg(
+        len(spectra), spectra.fs_hz, min_spacing_hz, bins_per_spacing=bins_per_spacing,
+        min_segments=min_segments, overlap=spectra.overlap, max_nperseg=max_nperseg,
+    )
+    psd = spectra.psd(nperseg)
     comb = detect_comb(
         psd, min_spacing_hz=min_spacing_hz, max_spacing_hz=max_spacing_hz, alpha=alpha,
         min_teeth=min_teeth, max_teeth=max_teeth,
     )
     if not (comb.found and comb.spacing_hz and "fundamental unresolved" in comb.flags):
         return comb
-    nperseg = fine_nperseg(len(source), psd.nperseg)
+    nperseg = fine_nperseg(len(spectra), psd.nperseg)
     if nperseg < 2 * psd.nperseg:
         return comb  # the record holds no finer resolution: it stays unresolved
-    fine = welch_psd(source, rate_hz, scale=scale, nperseg=nperseg, overlap=overlap,
-                     chunk=chunk)
+    # a different PSD really is needed here: ≥ 2x finer bins, to resolve sub-spacings the
+    # comb PSD merges (fewer averaged segments, so it is not used for the comb itself)
+    fine = spectra.psd(nperseg)
     return _finer(comb, fine, alpha=alpha, min_teeth=min_teeth, max_teeth=max_teeth)
 
 

@@ -66,11 +66,13 @@ def welch_psd(
     nperseg: int = 16384,
     overlap: float = 0.5,
     chunk: int = DEFAULT_CHUNK,
+    mean: float | None = None,
 ) -> Psd:
     """Welch PSD of ``source`` (× ``scale`` → g) at ``fs_hz``; see the module conventions.
 
     ``nperseg`` is clipped to the record length (``Psd.requested_nperseg`` keeps the request);
-    ``overlap`` is a fraction in [0, 1).
+    ``overlap`` is a fraction in [0, 1). ``mean``: the record's mean in its own units, when
+    the caller has it (``source_mean(source, chunk)``: one pass over the record saved).
     """
     n = len(source)
     if n < 8:
@@ -84,7 +86,8 @@ def welch_psd(
     step = nperseg - noverlap
     n_seg = (n - noverlap) // step
     group = max(1, (chunk - noverlap) // step)
-    mean = source_mean(source, chunk)
+    if mean is None:
+        mean = source_mean(source, chunk)
     acc = np.zeros(nperseg // 2 + 1)
     freq = np.zeros(0)
     for k0 in range(0, n_seg, group):
