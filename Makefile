@@ -37,6 +37,7 @@ bench: venv
 	$(PY) benchmarks/bench_oadev.py
 	$(PY) benchmarks/bench_startup.py
 	$(PY) benchmarks/bench_report.py
+	$(PY) benchmarks/bench_report_cache.py
 
 clean:
 	rm -rf $(VENV) results firmware/build benchmarks/out

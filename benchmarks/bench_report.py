@@ -7,7 +7,8 @@ One command::
 
 It writes the run files itself (synthetic frames at the paper bench's 3200 Hz / 105 kbaud
 rates through the real store writer; cached under benchmarks/out/, gitignored), then runs
-``benchctl report`` on each in a fresh subprocess, measuring wall time and the child's peak RSS
+``benchctl report --no-cache`` on each in a fresh subprocess (every run analysed; the cached
+report is benchmarks/bench_report_cache.py's), measuring wall time and the child's peak RSS
 (``resource.getrusage(RUSAGE_CHILDREN).ru_maxrss`` of a one-child wrapper process). It prints
 the figures, the ratios against the targets (60 s, 4 GB) and the scaling of time and memory
 from the 1-hour baseline measured in the same run (linear scaling: ratio ≈ hours ratio).
@@ -74,7 +75,7 @@ def measure(root: Path, jobs: int) -> dict[str, float]:
     """Run ``benchctl report`` on ``root`` in a subprocess; wall time and peak RSS."""
     results = root / "bench"  # campaign folder; report picks its latest run dir
     cmd = [sys.executable, "-c", _CHILD, sys.executable, "-m", "benchctl", "report",
-           str(results), "--jobs", str(jobs)]
+           str(results), "--jobs", str(jobs), "--no-cache"]  # the analysis, not the cache
     out = subprocess.run(cmd, capture_output=True, text=True, check=True)
     res = json.loads(out.stdout)
     if res["rc"] != 0:
