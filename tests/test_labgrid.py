@@ -26,12 +26,12 @@ from test_labgrid_support import (
     OnTerminal,
     benchctl,
     benchctl_all,
-    end_loop_thread,
     journal,
     kill_group,
-    require_lab,
+    lab_on_loopback,
     start_benchctl,
     wait_until,
+    who_am_i,
 )
 from test_labgrid_support import wait_line as wait_for
 
@@ -46,22 +46,7 @@ ENDLESS = 2_000_000
 
 @pytest.fixture
 def lab(tmp_path: Path, request: pytest.FixtureRequest) -> Iterator[Lab]:
-    require_lab()
-    folder = tmp_path / "lab"
-    folder.mkdir()
-    n = getattr(request, "param", 2)
-    lab = Lab(folder, n)
-    try:
-        yield lab
-    finally:
-        lab.close()
-        end_loop_thread()
-
-
-def _me() -> str:
-    from benchctl.bench.labgrid import identity
-
-    return identity()
+    yield from lab_on_loopback(tmp_path, getattr(request, "param", 2))
 
 
 def campaign(folder: Path, name: str, *, runs: int = 4, frames: int = 1500) -> Path:
@@ -82,7 +67,7 @@ def _one_line(stderr: str) -> str:
 
 
 def test_two_places_in_parallel_provenance_and_release(lab: Lab, tmp_path: Path) -> None:
-    me = _me()
+    me = who_am_i()
     before = lab.listing()
     assert [p["state"] for p in before["places"]] == ["free", "free"]
     assert [p["serial_ports"][0]["exporter"] for p in before["places"]] == ["exp-0", "exp-1"]
@@ -165,7 +150,7 @@ def test_probe_and_calibrate_acquire_and_release_also_on_hangup(lab: Lab,
 
 @pytest.mark.parametrize("lab", [1], indirect=True)
 def test_held_place_hangup_kill9_resume_and_allow(lab: Lab, tmp_path: Path) -> None:
-    me = _me()
+    me = who_am_i()
     bench = lab.bench(tmp_path, 0)
     endless = campaign(tmp_path, "held", runs=1, frames=ENDLESS)
     run = ["run", endless, "--bench", bench, "--out", "out", "--retries", "0"]

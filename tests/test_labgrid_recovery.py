@@ -21,11 +21,11 @@ from test_labgrid_support import (
     CMD_S,
     Lab,
     benchctl,
-    end_loop_thread,
     journal,
-    require_lab,
+    lab_on_loopback,
     start_benchctl,
     wait_line,
+    who_am_i,
 )
 
 from benchctl.acquire.runfile import read_run
@@ -35,25 +35,11 @@ pytestmark = pytest.mark.firmware
 
 @pytest.fixture
 def lab(tmp_path: Path, request: pytest.FixtureRequest) -> Iterator[Lab]:
-    require_lab()
-    folder = tmp_path / "lab"
-    folder.mkdir()
-    lab = Lab(folder, 1, power=getattr(request, "param", False))
-    try:
-        yield lab
-    finally:
-        lab.close()
-        end_loop_thread()
-
-
-def _me() -> str:
-    from benchctl.bench.labgrid import identity
-
-    return identity()
+    yield from lab_on_loopback(tmp_path, 1, power=getattr(request, "param", False))
 
 
 def test_outage_is_waited_out_and_a_kick_stops_resumably(lab: Lab, tmp_path: Path) -> None:
-    me = _me()
+    me = who_am_i()
     bench = lab.bench(tmp_path, 0)
     endless = campaign(tmp_path, "outage", runs=1, frames=ENDLESS)
     p = start_benchctl(tmp_path, lab, "run", endless, "--bench", bench, "--out", "out",
@@ -135,7 +121,7 @@ def _reserve(lab: Lab, *filters: str, **env: str) -> str:
 
 
 def test_reservations_are_shown_refused_waited_for_and_used(lab: Lab, tmp_path: Path) -> None:
-    me = _me()
+    me = who_am_i()
     bench = lab.bench(tmp_path, 0)
     camp = campaign(tmp_path, "booked", runs=1)
     token = _reserve(lab, LG_USERNAME="alice")

@@ -33,7 +33,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
@@ -461,3 +461,24 @@ def wait_line(proc: subprocess.Popen[str], needle: str, *, stream: IO[str] | Non
 
 def journal(run_dir: Path) -> list[dict[str, Any]]:
     return [json.loads(x) for x in (run_dir / "journal.jsonl").read_text().splitlines() if x]
+
+
+def who_am_i() -> str:
+    """The labgrid identity (user/host) this test process acquires places as."""
+    from benchctl.bench.labgrid import identity
+
+    return identity()
+
+
+def lab_on_loopback(tmp_path: Path, n: int, *, power: bool = False) -> Iterator[Lab]:
+    """A :class:`Lab` of ``n`` benches in ``tmp_path/lab`` for a fixture: skipped (or failed,
+    with BENCHCTL_REQUIRE_TOOLS) without labgrid; closed and the loop thread ended after."""
+    require_lab()
+    folder = tmp_path / "lab"
+    folder.mkdir()
+    lab = Lab(folder, n, power=power)
+    try:
+        yield lab
+    finally:
+        lab.close()
+        end_loop_thread()

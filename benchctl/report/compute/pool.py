@@ -49,6 +49,10 @@ def _init_worker(parent: int) -> None:
         os._exit(1)
 
 
+#: how long (s) a worker whose pipe closed is waited for, to report its exit code
+REAP_S = 5.0
+
+
 class WorkerDied(RuntimeError):
     """A worker process ended (killed, out of memory) before returning its task's result."""
 
@@ -127,6 +131,8 @@ class WorkerPool:
             try:
                 reply = conn.recv()
             except (EOFError, OSError):
+                # its pipe can close before the process is reaped: wait (bounded) for the code
+                proc.join(REAP_S)
                 raise WorkerDied(f"a report worker process ended (exit code {proc.exitcode}) "
                                  "before finishing its task") from None
             task = self._busy.pop(w)
