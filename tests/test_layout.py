@@ -186,7 +186,7 @@ ANALYSIS_ROOMS: dict[str, set[str]] = {
     "filtered": {"filters", "settings", "fit"},
     "mismatch": {"allan", "fit"},
     "pipeline": {"spectrum", "allan", "fit", "filters", "settings", "beat", "rate", "comb",
-                 "filtered"},
+                 "filtered", "mismatch"},
     "__init__": {"pipeline", "settings", "spectrum", "allan", "fit", "beat", "rate", "comb"},
 }
 #: report/ rooms -> the rooms it may import. Renderers never compute; computing never renders.

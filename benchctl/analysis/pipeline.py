@@ -37,6 +37,7 @@ from benchctl.analysis.comb.lines import Comb, Lines, find_lines
 from benchctl.analysis.filtered import FilteredAnalysis, analyse_filters
 from benchctl.analysis.fit.ieee952 import BenchPolyFit, fit_bench_poly, fit_ieee952
 from benchctl.analysis.fit.model import Ieee952Fit
+from benchctl.analysis.mismatch.run import RunReferral, refer_run
 from benchctl.analysis.rate.headline import (
     headline_update_rate,
     mean_repeats_note,
@@ -118,7 +119,8 @@ class RunAnalysis(Result):
     (:mod:`benchctl.analysis.rate.headline`; ``update_rate_source`` ``"change instants"`` or
     ``"torn events"``, all None when not measured); ``effective_update_hz_mean_stderr``: the
     standard error of ``effective_update_hz_mean`` (a note when that differs from the
-    headline).
+    headline). ``referral``: the record's noise terms and band density referred to the sensor
+    (:func:`benchctl.analysis.mismatch.run.refer_run`; None without a read mode or a fit).
     """
 
     recording: RecordingAnalysis
@@ -158,6 +160,7 @@ class RunAnalysis(Result):
     update_rate_stderr_hz: float | None = None
     update_rate_source: str | None = None
     effective_update_hz_mean_stderr: float | None = None
+    referral: RunReferral | None = None
 
 
 def _band(settings: AnalysisSettings, signal_nyquist_hz: float) -> tuple[float, float]:
@@ -281,6 +284,8 @@ def analyze_run(
     update_rate_predicted_hz: float | None = None,
     nominal_odr_hz: float | None = None,
     settings: AnalysisSettings | None = None,
+    read_mode: Literal["pair", "burst"] | None = None,
+    pair_latch_offset_s: float = 0.0,
 ) -> RunAnalysis:
     """Analyse one bench run: int16 LSB samples at the MCU frame rate and the MCU counters.
 
@@ -288,7 +293,8 @@ def analyze_run(
     ``host_chunk_*``: arrival time (s) and frame count of each received chunk (optional);
     ``*_predicted_hz``: from :func:`benchctl.bench.timing.predict` (reported next to
     measurements, compared with the measured beat); ``nominal_odr_hz``: the configured ODR (Hz,
-    not the calibrated clock) that resolves the torn-event beat's alias.
+    not the calibrated clock) that resolves the torn-event beat's alias; ``read_mode`` and
+    ``pair_latch_offset_s`` (s, pair mode's DATAx1 delay): for ``RunAnalysis.referral``.
     """
     s = settings or AnalysisSettings()
     n = len(samples_lsb)
@@ -352,7 +358,12 @@ def analyze_run(
     rate_note = mean_repeats_note(mean_hz, mean_se, head, head_se, head_src)
     if rate_note:
         beat["notes"] = (*beat["notes"], rate_note)
+    referral = None if read_mode is None else refer_run(
+        rec, frame_rate_hz=f_frame, update_rate_hz=head, update_rate_stderr_hz=head_se,
+        update_rate_predicted_hz=update_rate_predicted_hz, read_mode=read_mode,
+        n_torn=int(torn_idx.size), torn_repaired=repaired, latch_offset_s=pair_latch_offset_s)
     return RunAnalysis(
+        referral=referral,
         recording=rec,
         recording_raw=rec_raw,
         frame_rate_hz=f_frame,

@@ -42,6 +42,33 @@ def _fit(name: str, unit: str, text: str) -> MetricDef:
     return MetricDef(name, unit, text, uncertainty=TERM)
 
 
+REFERRED = ("1σ-equivalent interval of the referral (docs/analysis/mismatch.md): the fit's or "
+            "the density's own interval through the mismatch law, the update rate's error and "
+            "the model error of repaired duplicates in quadrature (none: not referable, or "
+            "withheld with a note)")
+FACTOR = (f"{STDERR} of the factor from the update rate's error and the repaired duplicates' "
+          "model error only (not the fit's)")
+#: the read/update mismatch and the noise referred to the sensor (docs/analysis/mismatch.md)
+_SENSOR: tuple[MetricDef, ...] = (
+    MetricDef("mismatch_ratio", "", "read/update ratio f_r/f_u: frame_rate / the update rate "
+              "the referral used (measured, else the bench profile's)",
+              uncertainty=f"{STDERR} propagated from the update rate's"),
+    MetricDef("mismatch_regime", "", "-1 skip (f_r/f_u < 0.975), 0 near-synchronous, +1 hold "
+              "(f_r/f_u > 1.025)", integer=True, uncertainty=DECISION),
+    MetricDef("noise_density_sensor", "µg/√Hz", "noise_density referred to the sensor (its "
+              "own band density, the read/update mismatch undone)", uncertainty=REFERRED),
+    MetricDef("velocity_random_walk_sensor", "µg/√Hz", "velocity_random_walk N referred to "
+              "the sensor", uncertainty=REFERRED),
+    MetricDef("acceleration_random_walk_sensor", "µg/√s", "acceleration_random_walk K "
+              "referred to the sensor", uncertainty=REFERRED),
+    MetricDef("mismatch_factor_noise_density", "", "noise_density / noise_density_sensor: the "
+              "mismatch law's k'/k used for the density", uncertainty=FACTOR),
+    MetricDef("mismatch_factor_velocity_random_walk", "", "velocity_random_walk / "
+              "velocity_random_walk_sensor: the law's N'/N used", uncertainty=FACTOR),
+    MetricDef("mismatch_factor_acceleration_random_walk", "", "acceleration_random_walk / "
+              "acceleration_random_walk_sensor: the law's K'/K used", uncertainty=FACTOR),
+)
+
 _DEFS: tuple[MetricDef, ...] = (
     MetricDef("frames", "", "stream frames decoded from the raw bytes", integer=True,
               uncertainty=COUNT),
@@ -117,7 +144,9 @@ _DEFS: tuple[MetricDef, ...] = (
     MetricDef("white_noise_density", "µg/√Hz", "one-sided white density from the fit (√2 x N)",
               uncertainty="√2 x N's 1σ interval, or √2 x its upper bound"),
     MetricDef("adev_min", "µg", "minimum of the Allan deviation",
-              uncertainty="the analysis' interval of the minimum (AllanResult.minimum) "
+              uncertainty="the analysis' interval of the minimum (AllanResult.minimum: an "
+              "interval for the smallest true ADEV over the grid, at least 68.3 % by "
+              "construction; docs/analysis/allan.md) "
               "when it computes one, else the Allan deviation's interval at that τ (level: "
               "the analysis setting confidence, 68.3 % by default; the minimum over τ is "
               "biased low and that interval does not include the selection)"),
@@ -135,6 +164,7 @@ _DEFS: tuple[MetricDef, ...] = (
     _fit("bias_instability", "µg", "IEEE 952 fit: bias instability B"),
     _fit("acceleration_random_walk", "µg/√s", "IEEE 952 fit: acceleration random walk K"),
     _fit("rate_ramp", "µg/s", "IEEE 952 fit: rate ramp R"),
+    *_SENSOR,
     MetricDef("bench_a1", "µg·s²", "bench model σ(τ) = Σ a_i τ^(i-3): a1", uncertainty=BENCH),
     MetricDef("bench_a2", "µg·s", "bench model: a2", uncertainty=BENCH),
     MetricDef("bench_a3", "µg", "bench model: a3", uncertainty=BENCH),

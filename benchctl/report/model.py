@@ -182,6 +182,43 @@ class MechanismVerdict:
         return f"comb mechanism: {self.verdict} ({'; '.join(self.reasons)})"
 
 
+@dataclass(frozen=True)
+class MismatchPoint:
+    """One run's k′/k of one quantity against its read/update ratio f_r/f_u (± 1σ).
+    ``as_sampled``/``referred``: the metric over the configured truth, each as (value, low,
+    high) of its interval (None: no value); ``label`` names the run (axis, read mode)."""
+
+    quantity: str
+    run_index: int
+    ratio: float
+    ratio_stderr: float | None
+    as_sampled: tuple[float, float | None, float | None] | None
+    referred: tuple[float, float | None, float | None] | None
+    label: str
+
+
+@dataclass(frozen=True)
+class MismatchCurve:
+    """The mismatch law's expected k′/k (per quantity) over ``ratio`` f_r/f_u, for the setup
+    ``label`` names (one ODR, its fit τ range and density band, burst reads)."""
+
+    label: str
+    ratio: np.ndarray
+    k_ratio: dict[str, np.ndarray]
+
+
+@dataclass
+class MismatchCampaign:
+    """The mismatch campaign's figure data (:mod:`benchctl.report.compute.mismatch.campaign`):
+    points per run and quantity, the law's curves, what the truth is (``truth``) and notes."""
+
+    quantities: tuple[str, ...]
+    points: list[MismatchPoint]
+    curves: list[MismatchCurve]
+    truth: str
+    notes: list[str] = field(default_factory=list)
+
+
 @dataclass
 class CampaignReport:
     """All runs of one results directory plus what the report needs to label them."""
@@ -204,6 +241,8 @@ class CampaignReport:
     #: notes about the campaign as a whole: the campaign copy's provenance, and run notes
     #: that every analysed run had (:mod:`benchctl.report.compute.notes`), once
     notes: list[str] = field(default_factory=list)
+    #: the read/update mismatch figure's data (None: the campaign does not span the ratio)
+    mismatch: MismatchCampaign | None = None
 
     @property
     def good_runs(self) -> list[RunReport]:

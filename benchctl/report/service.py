@@ -22,6 +22,7 @@ from benchctl.report.compute.campaign_info import (
 from benchctl.report.compute.curves import write_curves
 from benchctl.report.compute.filters_campaign import campaign_filter_table
 from benchctl.report.compute.mechanism import mechanism_verdict
+from benchctl.report.compute.mismatch.campaign import mismatch_campaign
 from benchctl.report.compute.notes import hoist_common_notes
 from benchctl.report.compute.options import Selection, apply_overrides
 from benchctl.report.files import write_files
@@ -112,6 +113,7 @@ def build_report(results_dir: Path | None, *, jobs: int | None = None,
     report.expectations = expect_mod.evaluate(runs, info.expectations)
     report.mechanism = mechanism_verdict(report.runs)
     report.filters_campaign = campaign_filter_table(report.good_runs)
+    report.mismatch = mismatch_campaign(report.good_runs, settings)
     if selection is not None and selection.active:
         report.selection = {**(selection.to_json() or {}), "runs": len(runs), "of": total}
     return report, info

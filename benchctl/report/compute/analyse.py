@@ -82,7 +82,9 @@ def analyse_run(base: RunReport, run: RunData, decoded: DecodedRun,
             beat_predicted_hz=None if pred is None else pred.beat_hz,
             update_rate_predicted_hz=None if pred is None else pred.update_rate_hz,
             nominal_odr_hz=adxl346.nominal_odr_hz(spec.odr_hz),
-            settings=s,
+            settings=s, read_mode=spec.read_mode,
+            pair_latch_offset_s=timing.pair_sampling_offset_s(
+                float(spec.spi_hz), run.bench.profile.mcu.spi_cs_gap_s),
         )
     except ValueError as exc:
         base.error = f"analysis failed: {exc}"

@@ -17,6 +17,7 @@ import numpy as np
 from benchctl.analysis import AnalysisSettings, RecordingAnalysis, RunAnalysis
 from benchctl.analysis.rate.headline import MEAN_NOTE_PREFIX
 from benchctl.report.compute import uncertainty as unc
+from benchctl.report.compute.mismatch.sensor import referral_metrics
 from benchctl.report.metrics import RAW_OF
 from benchctl.report.model import FitTerm, Uncertainty
 
@@ -208,6 +209,7 @@ def from_run_analysis(ra: RunAnalysis) -> Outcome:
         else:
             out.note(f"beat: {t}")
     _recording(ra.recording, out)
+    referral_metrics(ra.referral, out)  # the noise referred to the sensor
     raw = ra.recording_raw
     if raw is not None:
         if raw is ra.recording:  # the same record: the same numbers under both names

@@ -18,6 +18,7 @@ from benchctl.report.render.html.filters import (
     filters_html,
 )
 from benchctl.report.render.plots import campaign as plots_campaign
+from benchctl.report.render.plots import mismatch as plots_mismatch
 from benchctl.report.render.plots import sweep
 from benchctl.report.tables import (
     LEGEND,
@@ -153,6 +154,7 @@ def campaign_section(report: CampaignReport) -> str:
     for p in params:
         figs.append(_figure(plots_campaign.noise_vs_param_svg(good, p, unit_of),
                             f"noise terms vs {p}", f"noise-{p}"))
+    figs.append(mismatch_html(report))
     verdict = report.mechanism
     line = "" if verdict is None else (
         f'<p class="verdict" data-verdict="{_e(verdict.verdict)}"><b>Comb mechanism: '
@@ -161,6 +163,20 @@ def campaign_section(report: CampaignReport) -> str:
     filters = campaign_filters_html(report.filters_campaign)
     return (f"<h2>Campaign</h2>\n{notes_html(report)}{line}\n{expectations_html(report)}"
             f"{filters}{body}")
+
+
+def mismatch_html(report: CampaignReport) -> str:
+    """The read/update mismatch figure with its truth and notes ("" when the campaign does not
+    span the ratio)."""
+    data = report.mismatch
+    svg = plots_mismatch.mismatch_svg(data)
+    if data is None or not svg:
+        return ""
+    notes = "".join(f"<li>{_e(n)}</li>" for n in data.notes)
+    return (_figure(svg, "k′/k against f_r/f_u: as-sampled and referred to the sensor, over "
+                    f"the truth ({data.truth}); lines: the mismatch law (fit with N and K)",
+                    "mismatch") + (f'<ul class="mismatch-notes meta">{notes}</ul>' if notes
+                                   else ""))
 
 
 def expectations_html(report: CampaignReport) -> str:
