@@ -139,3 +139,35 @@ def test_demo_report_in_chromium(tmp_path: Path) -> None:
                           capture_output=True, text=True, timeout=120, check=False)
     width = float(re.search(r'data-summary-width="([0-9.]+)"', proc.stdout).group(1))
     assert width <= 1400, width
+
+
+def test_mismatch_campaign_report_in_chromium(tmp_path: Path) -> None:
+    """campaigns/mismatch.yaml on the simulator, its report of the five interference-off burst
+    runs (one per f_r/f_u, 0.28 … 5.9): the k′/k figure is there, parsed as SVG with its three
+    panels labelled with units, and the page logs no errors."""
+    import json
+    import sys
+
+    repo = Path(__file__).resolve().parents[1]
+    out = tmp_path / "results"
+    latest = out / "mismatch" / "latest"
+    for args in (["run", "campaigns/mismatch.yaml", "--out", str(out)],
+                 ["report", str(latest), "--only", "3,7,11,15,19"]):
+        proc = subprocess.run([sys.executable, "-m", "benchctl", *args], cwd=repo,
+                              capture_output=True, text=True, timeout=600, check=False)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+    res = load_page(latest / "report.html", tmp_path / "profile")
+    assert res.console == [] and res.errors == []
+    fig = re.search(r'<figure class="plot" data-plot="mismatch">(.*?)</figure>', res.dom, re.S)
+    assert fig, "no mismatch figure"
+    tag = re.search(r"<svg[^>]*>", fig.group(1))
+    assert tag and "<path" in fig.group(1)
+    m = re.search(r'data-axes="([^"]*)"', tag.group(0))
+    assert m
+    axes = json.loads(m.group(1).replace("&quot;", '"').replace("&amp;", "&"))
+    assert [a["title"].split(":")[0] for a in axes] == [
+        "band noise density", "N (velocity random walk)", "K (acceleration random walk)"]
+    assert all(a["y"] == "k′/k [1]" for a in axes)
+    assert axes[-1]["x"] == "read/update ratio f_r/f_u [1]"
+    assert any(t.startswith("law, ODR 800") for t in axes[0]["legend"])
+    assert "referred to the sensor / truth (±1σ)" in axes[1]["legend"]
