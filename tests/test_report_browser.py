@@ -168,6 +168,6 @@ def test_mismatch_campaign_report_in_chromium(tmp_path: Path) -> None:
     assert [a["title"].split(":")[0] for a in axes] == [
         "band noise density", "N (velocity random walk)", "K (acceleration random walk)"]
     assert all(a["y"] == "k′/k [1]" for a in axes)
-    assert axes[-1]["x"] == "read/update ratio f_r/f_u [1]"
+    assert all(a["x"] == "read/update ratio f_r/f_u [1]" for a in axes)
     assert any(t.startswith("law, ODR 800") for t in axes[0]["legend"])
     assert "referred to the sensor / truth (±1σ)" in axes[1]["legend"]

@@ -61,14 +61,15 @@ def mismatch_svg(data: MismatchCampaign | None) -> str | None:
                 ax.errorbar(xs, [v for v, _, _ in vs], yerr=_bars(vs), fmt="s", ms=3,
                             color="C1", capsize=2, label="referred to the sensor / truth (±1σ)")
             ax.set_xscale("log")
+            ax.set_xlabel("read/update ratio f_r/f_u [1]")  # every panel: its unit
             ax.set_ylabel("k′/k [1]")
             ax.set_title(f"{TITLES.get(q, q)}: k′/k vs f_r/f_u", fontsize=8)
             ax.legend(loc="best", fontsize=5)
         lo = min(p.ratio for p in data.points)
         hi = max(p.ratio for p in data.points)
         ticks = [t for t in TICKS if lo / 1.5 <= t <= hi * 1.5]
-        axes[-1].set_xticks(ticks, [f"{t:g}" for t in ticks])
-        axes[-1].xaxis.set_minor_formatter(NullFormatter())
-        axes[-1].set_xlabel("read/update ratio f_r/f_u [1]")
-        fig.subplots_adjust(hspace=0.45)
+        for ax in axes:
+            ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+            ax.xaxis.set_minor_formatter(NullFormatter())
+        fig.subplots_adjust(hspace=0.6)
         return to_svg(fig, fig.get_label())
