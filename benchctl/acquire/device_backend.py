@@ -69,6 +69,7 @@ class DeviceBackend:
         ctx = RunContext(
             campaign_name=cc["name"], campaign_path=cc["path"], campaign_text=cc["text"],
             campaign_sha256=cc["sha256"], bench=bench, extra=context,
+            metadata=cc.get("metadata", {}),
         )
         return write_run(path, record, ctx)
 

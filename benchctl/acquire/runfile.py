@@ -10,7 +10,7 @@ from __future__ import annotations
 import contextlib
 import json
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -60,6 +60,9 @@ class RunData:
     extra: dict[str, Any]
     n_samples: int
     n_raw_bytes: int
+    #: the experiment's metadata (``/metadata`` attributes: key -> text or number; {} in a
+    #: file written before it existed)
+    metadata: dict[str, Any] = field(default_factory=dict)
 
     @property
     def status(self) -> str:
@@ -261,6 +264,7 @@ def _read(path: Path, f: h5py.File) -> RunData:
         extra=extra,
         n_samples=int(big["samples"].shape[0]),
         n_raw_bytes=int(big["raw/bytes"].shape[0]),
+        metadata=_attrs(f["metadata"]) if "metadata" in f else {},
     )
     # Touch the last chunk of each big dataset: a truncated file fails here.
     for ds in (big["samples"], big["raw/bytes"]):

@@ -87,6 +87,7 @@ class RunOptions:
     wait_s: float = 0.0
     #: longest labgrid coordinator outage a running campaign waits out, s
     outage_max_s: float = 3600.0
+    metadata: dict[str, str | int | float] = field(default_factory=dict)  # --md, over the file's
 
     def check(self) -> None:
         """ConfigError (exit 2) for retry options or waits out of bounds (0..MAX_WAIT_S s)."""
@@ -226,7 +227,8 @@ def _run(opts: RunOptions, reporter: Reporter,
     loaded, plan, benches = _load(opts)
     sig.check("while loading the campaign")
     name = loaded.campaign.name
-    cc = {"name": name, "path": str(loaded.path), "text": loaded.text, "sha256": loaded.sha256}
+    cc = {"name": name, "path": str(loaded.path), "text": loaded.text, "sha256": loaded.sha256,
+          "metadata": {**loaded.campaign.metadata, **opts.metadata}}  # --md wins
     backend = backend_factory(cc)
     bench_info = {b.name: {"url": b.resolved_url(), "sha256": bench_hash(b)} for b in benches}
     root, label = _output_root(opts, loaded)

@@ -21,6 +21,7 @@ import json
 import os
 import platform
 import socket
+import subprocess
 import sys
 from dataclasses import dataclass, field
 from datetime import datetime
@@ -57,7 +58,8 @@ class RunContext:
     campaign_sha256: str
     bench: BenchConfig
     extra: dict[str, Any] = field(default_factory=dict)
-
+    #: the experiment's metadata (campaign ``metadata:`` + ``run --md``): key -> text or number
+    metadata: dict[str, str | int | float] = field(default_factory=dict)
 
 # --------------------------------------------------------------------------- write
 
@@ -126,7 +128,28 @@ def _versions() -> dict[str, str]:
         except PackageNotFoundError:
             out[dist] = "unknown"
     out["hdf5"] = h5py.version.hdf5_version
+    commit = source_commit()
+    if commit is not None:
+        out["benchctl_commit"] = commit
     return out
+
+
+@functools.cache
+def source_commit() -> str | None:
+    """The git commit benchctl runs from (12 hex digits, ``+dirty`` when the tracked files
+    have uncommitted changes) when it runs from a git checkout and git is installed; None
+    otherwise (an installed wheel, no git, not a repository, git failing or taking > 5 s)."""
+    root = Path(__file__).resolve().parents[2]
+    if not (root / ".git").exists() or not (root / "pyproject.toml").is_file():
+        return None
+    try:
+        done = subprocess.run(
+            ["git", "-C", str(root), "describe", "--always", "--abbrev=12", "--exclude=*",
+             "--dirty=+dirty"], capture_output=True, text=True, timeout=5, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    text = done.stdout.strip()
+    return text if done.returncode == 0 and text else None
 
 
 @functools.cache
@@ -316,3 +339,4 @@ def _write_contents(f: h5py.File, record: RunRecord, context: RunContext) -> Non
         },
     )
     f.create_group("context").attrs["extra_json"] = json.dumps(context.extra, default=str)
+    _set_attrs(f.create_group("metadata", track_order=True), dict(context.metadata))  # in order

@@ -27,6 +27,7 @@ from pydantic import (
 
 from benchctl.bench import adxl346
 from benchctl.bench.config import BenchConfig
+from benchctl.campaign.metadata import MetadataKey, MetadataValue
 from benchctl.campaign.spec import CaptureSpec
 
 #: Sweep axes in expansion order (first = slowest-varying in grid order).
@@ -354,4 +355,8 @@ class Campaign(_Strict):
     limits: list[Limit] = Field(default_factory=list, description="pass/fail limits")
     expect: list[Expectation] = Field(
         default_factory=list, description="expected metric values (per matching setting)"
+    )
+    metadata: dict[MetadataKey, MetadataValue] = Field(
+        default_factory=dict, description="the experiment's metadata (operator, device under "
+        "test, temperature, a note …): key -> text or number, stored in every run file"
     )

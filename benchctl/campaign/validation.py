@@ -145,7 +145,9 @@ def validate_model(
             if raw_loc and raw_loc[-1] == "[key]":  # a mapping key of the wrong type
                 loc = _clean_loc(loaded, raw_loc[:-2])
                 pos = loaded.locate((*loc, raw_loc[-2]), key=True)
-                text = f"{field_path(loc)}: key {short_text(err.get('input'))} {_NOT_TEXT}"
+                text = (f"{field_path(loc)}: {one_line(err['msg']).removeprefix('Value error, ')}"
+                        if err["type"] == "value_error" else
+                        f"{field_path(loc)}: key {short_text(err.get('input'))} {_NOT_TEXT}")
             elif err["type"] == "invalid_key" and raw_loc:
                 loc = _clean_loc(loaded, raw_loc)
                 pos = loaded.locate(loc, key=True)

@@ -271,6 +271,17 @@ def _summary_lines(summary: CampaignSummary) -> list[str]:
     return lines
 
 
+def _metadata(items: list[str] | None) -> dict[str, str | int | float]:
+    """``--md key=value`` items -> metadata (numbers as numbers); ConfigError (exit 2) naming
+    the item and what is allowed."""
+    from benchctl.campaign.metadata import parse_metadata_args
+
+    try:
+        return parse_metadata_args(items or [])
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+
+
 def register(app: typer.Typer) -> None:
     """Register ``benchctl run``."""
 
@@ -309,6 +320,10 @@ def register(app: typer.Typer) -> None:
                                             "place (through a reservation)")] = 0.0,
         outage_max: Annotated[float, typer.Option("--outage-max", help="labgrid: longest "
                                                   "coordinator outage waited out, s")] = 3600.0,
+        md: Annotated[list[str] | None, typer.Option("--md", help="experiment metadata "
+                                                     "key=value stored in every run file, over "
+                                                     "the campaign's metadata: (repeatable)")
+                      ] = None,
     ) -> None:
         """Run a campaign on its bench(es); exit 0 only if every run completed."""
         if resume and resume_dir is not None and campaign.is_dir() and resume_dir.is_file():
@@ -335,7 +350,7 @@ def register(app: typer.Typer) -> None:
                 campaign=campaign, benches=list(bench or []), out=out, resume=resume,
                 resume_dir=resume_dir, force=force, fail_fast=fail_fast,
                 policy=RetryPolicy(retries=retries, backoff_s=backoff, max_backoff_s=backoff_max),
-                wait_s=wait, outage_max_s=outage_max,
+                wait_s=wait, outage_max_s=outage_max, metadata=_metadata(md),
             )
             try:
                 summary = run_campaign(opts, reporter)
