@@ -159,3 +159,24 @@ def test_probe_unresponsive_board_exits_3(capsys) -> None:
     assert info.value.code == 3
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no benchctl device answers" in err
+
+
+def test_probe_a_bench_config(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``probe --bench CONFIG`` probes the config's port at its baud (issue 21)."""
+    import json
+
+    from cli_helpers import run_cli
+
+    repo = Path(__file__).resolve().parents[1]
+    sim = str(repo / "configs" / "sim.yaml")
+    code, out, err = run_cli(["probe", "--bench", sim, "--json"], capsys)
+    assert code == 0, err
+    info = json.loads(out)
+    assert info["url"] == "sim://" and info["baud"] == 115200
+    assert info["identity"]["devid"] == "0xE6"
+    for args in ([], ["--port", "sim://", "--bench", sim]):
+        code, _, err = run_cli(["probe", *args], capsys)
+        assert code == 2 and err.strip().splitlines() == [
+            "benchctl: probe: give exactly one of --port URL or --bench CONFIG"]
+    code, _, err = run_cli(["probe", "--bench", str(tmp_path / "nope.yaml")], capsys)
+    assert code == 2 and "nope.yaml: file not found" in err

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import sys
 import threading
+from pathlib import Path
 from typing import Any
 
 import typer
@@ -18,7 +19,7 @@ from benchctl.bench.config import DEFAULT_BENCH, BenchConfig
 from benchctl.bench.device import Device
 from benchctl.bench.session import DeviceError
 from benchctl.bench.transport import handler_packages, open_url
-from benchctl.errors import BenchUnavailable
+from benchctl.errors import BenchUnavailable, ConfigError
 
 URL_NOTE = (
     "Bench configs take any pyserial URL: /dev/ttyUSB0 or COM3, rfc2217://host:port, "
@@ -181,24 +182,41 @@ def register(app: typer.Typer) -> None:
 
     @app.command("probe")
     def probe_cmd(
-        port: str = typer.Option(..., "--port", help="pyserial URL or device path"),
-        baud: int = typer.Option(
-            DEFAULT_BENCH.profile.mcu.default_baud, "--baud", help="host baud (bit/s)"
+        port: str | None = typer.Option(None, "--port", help="pyserial URL or device path"),
+        bench_file: Path | None = typer.Option(
+            None, "--bench", help="bench config: probe its port (URL, labgrid place, baud)"),
+        baud: int | None = typer.Option(
+            None, "--baud", help="host baud, bit/s (default: the bench's, else "
+            f"{DEFAULT_BENCH.profile.mcu.default_baud})"
         ),
         timeout: float = typer.Option(1.0, "--timeout", help="reply timeout, s"),
         as_json: bool = typer.Option(False, "--json", help="machine-readable output"),
     ) -> None:
-        """Identify the device on a port: *IDN?, STAT?, CONF? (exit 3 if nothing answers); a
-        labgrid:// place is locked and acquired for it, then released."""
+        """Identify the device on a port or a bench config's port: *IDN?, STAT?, CONF? (exit 3
+        if nothing answers); a labgrid:// place is locked and acquired for it, then released."""
+        bench: BenchConfig | None = None
+        if (port is None) == (bench_file is None):
+            raise ConfigError("probe: give exactly one of --port URL or --bench CONFIG")
+        if bench_file is not None:
+            from benchctl.campaign.validation import load_bench
+
+            bench = load_bench(bench_file)
+            port = bench.resolved_url()
+        assert port is not None
+        if baud is None:
+            baud = bench.host_baud() if bench is not None else (
+                DEFAULT_BENCH.profile.mcu.default_baud)
         stop = threading.Event()
         with Signals(stop, raise_in_main=True):
             if port.lower().startswith("labgrid:"):
                 from benchctl.bench.labgrid.hold import hold_bench
                 from benchctl.bench.labgrid.places import parse_url
 
-                spec = parse_url(port)  # a one-line error for a malformed place URL
-                bench = BenchConfig.model_validate(
-                    {"name": "probe", "port": {"labgrid": spec.model_dump(exclude_none=True)}})
+                if bench is None or bench.port.labgrid is None:
+                    spec = parse_url(port)  # a one-line error for a malformed place URL
+                    bench = BenchConfig.model_validate(
+                        {"name": "probe", "port": {"labgrid": spec.model_dump(
+                            exclude_none=True)}})
                 with hold_bench(bench, lock=True, stop=stop,
                                 on_note=lambda m: print(f"note: {m}", file=sys.stderr)):
                     info = probe(port, baud, timeout)
