@@ -99,6 +99,37 @@ def test_pipeline_report_html_renders_without_errors(tmp_path: Path) -> None:
     assert 'data-plot="beat"' in res.dom and 'data-plot="psd"' in res.dom
     assert "interrupted by SIGINT" in res.dom
     assert res.dom.count('<table class="metrics">') == 2
+    # the simulated-bench banner and the provenance block (issue 21)
+    assert re.search(r'<p class="banner" data-simulated="yes"[^>]*><b>Simulated bench</b>',
+                     res.dom)
+    assert '<table class="provenance">' in res.dom and '<table class="settings">' in res.dom
+    assert '<td class="t">data from</td><td class="t">simulated</td>' in res.dom
+
+
+def test_variant_report_links_to_the_campaigns_report_in_chromium(tmp_path: Path) -> None:
+    """A report of some runs is written to reports/<id>/ and its page links to the default
+    report, which chromium finds (the link is relative to the variant page)."""
+    from test_report_fixtures import make_results_dir
+
+    from benchctl.report import service
+    from benchctl.report.compute.options import make_selection
+
+    d = make_results_dir(tmp_path / "res", [{"n_frames": 20_000, "baud": 104000},
+                                            {"n_frames": 20_000, "baud": 105600, "seed": 2}])
+    for sel in (None, make_selection("1", None)):
+        report, _ = service.build_report(d, jobs=1, selection=sel)
+        written = service.write_outputs(report)
+    variant = written[0].parent / "report.html"
+    probe = variant.with_name("probe.html")  # the page plus a fetch of the linked report
+    probe.write_text(variant.read_text("utf-8").replace("</body>", (
+        "<script>var a=document.querySelector('p.variant a');"
+        "document.body.setAttribute('data-parent',a.href)</script></body>")), encoding="utf-8")
+    res = load_page(variant, tmp_path / "profile")
+    assert res.console == [] and res.errors == []
+    assert 'data-simulated="yes"' in res.dom and '<p class="variant"' in res.dom
+    res = load_page(probe, tmp_path / "profile2")
+    href = re.search(r'data-parent="([^"]+)"', res.dom).group(1)
+    assert href == (d / "report.html").resolve().as_uri()
 
 
 def test_demo_report_in_chromium(tmp_path: Path) -> None:
@@ -133,6 +164,8 @@ def test_demo_report_in_chromium(tmp_path: Path) -> None:
     for kind in ("overlay-adev", "overlay-asd", "comb"):
         assert f'data-plot="{kind}"' in res.dom, kind
     assert res.dom.count('data-plot="comb"') == 11
+    assert 'data-simulated="yes"' in res.dom  # the simulator's data are labelled as such
+    assert '<td class="t">firmware (*IDN?)</td><td class="t">benchctl-sim ' in res.dom
     exe = str(CHROMIUM) if CHROMIUM.exists() else str(shutil.which("chromium"))
     proc = subprocess.run([exe, *FLAGS, "--window-size=1400,1000",
                            f"--user-data-dir={tmp_path / 'p2'}", probe.as_uri()],

@@ -46,7 +46,7 @@ MARKER_VERSION = 1
 #: Digits of the run index in file names unless the plan needs more (backward compatible).
 INDEX_WIDTH = 4
 STAMP_FORMAT = "%Y%m%dT%H%M%SZ"
-_STAMP_RE = re.compile(r"^\d{8}T\d{6}Z(-\d+)?$")
+_STAMP_RE = re.compile(r"^(\d{8}T\d{6}Z)(?:-(\d+))?$")
 _ATTEMPT_RE = re.compile(r"\.attempt(\d+)\.(failed|aborted|rejected)\.h5$")
 _ATTEMPT_NAME_RE = re.compile(r"^(\d+_[^.]+)\.attempt(\d+)\.(failed|aborted|rejected)\.h5$")
 #: ``.<run or attempt file name>.partial``: what the store writes before its rename.
@@ -183,12 +183,21 @@ def find_latest(root: Path, campaign_name: str | None = None) -> Path | None:
     return stamps[-1] if stamps else None
 
 
+def stamp_key(name: str) -> tuple[str, int, str]:
+    """Sort key of a run directory name by its campaign stamp: ``<stamp>`` < ``<stamp>-1`` <
+    ``<stamp>-2`` < … < ``<stamp>-10`` (a name that is not a stamp sorts before every stamp)."""
+    m = _STAMP_RE.match(name)
+    return (m.group(1), int(m.group(2) or 0), "") if m else ("", -1, name)
+
+
 def stamp_dirs(root: Path) -> list[Path]:
-    """The ``<UTC stamp>`` directories of a campaign folder, oldest first ([] if none)."""
+    """The ``<UTC stamp>`` directories of a campaign folder, oldest first by stamp ([] if
+    none)."""
     if not Path(root).is_dir():
         return []
-    return sorted(p for p in Path(root).iterdir()
-                  if _STAMP_RE.match(p.name) and p.is_dir() and not p.is_symlink())
+    return sorted((p for p in Path(root).iterdir()
+                   if _STAMP_RE.match(p.name) and p.is_dir() and not p.is_symlink()),
+                  key=lambda p: stamp_key(p.name))
 
 
 def _prefix(spec: RunSpec, width: int) -> str:

@@ -1,7 +1,8 @@
 """``benchctl ls [DIR] [--json]``: campaigns and their run directories, newest first.
 
 Per run directory: the UTC stamp, the run counts (complete/failed/aborted/pending, from
-summary.json, else the journal, else the run files) and report.html when it exists. Thin: see
+summary.json, else the journal, else the run files) and report.html when it exists; then one
+line per variant report (``reports/<id>/``) with its options and how many runs it covers. Thin: see
 :mod:`benchctl.report.tools.listing`.
 """
 
@@ -45,4 +46,10 @@ def register(app: typer.Typer) -> None:
                 mark = " latest" if d.latest else ""
                 page = f"report {d.report}" if d.report else "no report"
                 print(f"  {d.stamp}{mark}  {d.status}: {counts} ({d.source})  {page}")
+                for r in d.reports:
+                    if r["variant"] is None and r["options"] is not None:
+                        continue  # the default report: on the line above
+                    what = ("options unknown (no readable report.json)" if r["options"] is None
+                            else f"{r['options']}: {r['runs']} of {r['of']} runs")
+                    print(f"    report {r['path']}  {what}")
         sys.stdout.flush()

@@ -1,8 +1,10 @@
 """``benchctl report [RESULTS_DIR] [--check] [--jobs N] [--out DIR] [--set K=V] [--filter F]``.
 
 Re-analyses every run of a results directory from its raw bytes (in parallel), writes
-report.html, report.json and summary.csv, prints the run table, and with ``--check`` judges
-the campaign's ``limits:`` and ``expect:`` (exit 1 when one fails). Thin: the work is in
+report.html, report.json and summary.csv (a report with a selection or other analysis
+settings into ``reports/<hash>/``: it never overwrites the campaign's report), prints the
+run table, and with ``--check`` judges the campaign's ``limits:`` and ``expect:`` (exit 1
+when one fails). Thin: the work is in
 :mod:`benchctl.report.service`.
 """
 
@@ -16,6 +18,17 @@ import typer
 
 from benchctl.commands.options import FilterOption, SetOption
 from benchctl.errors import EXIT_OK, EXIT_RUNS_FAILED
+
+
+def _open_in_browser(url: str) -> bool:
+    """Open ``url`` with :mod:`webbrowser`; False when no browser could be started (none
+    installed, no display, or it failed)."""
+    import webbrowser
+
+    try:
+        return bool(webbrowser.open(url))
+    except webbrowser.Error:
+        return False
 
 
 def register(app: typer.Typer) -> None:
@@ -37,7 +50,8 @@ def register(app: typer.Typer) -> None:
         ] = None,
         out: Annotated[
             Path | None,
-            typer.Option("--out", help="write the report files here (default: RESULTS_DIR)"),
+            typer.Option("--out", help="write the report files here (default: RESULTS_DIR; "
+                         "with --only, -k, --set or --filter RESULTS_DIR/reports/<hash>/)"),
         ] = None,
         open_page: Annotated[
             bool, typer.Option("--open", help="open report.html in the web browser")
@@ -82,10 +96,9 @@ def register(app: typer.Typer) -> None:
         if page is not None:
             url = page.resolve().as_uri()
             print(f"report: {url}")
-            if open_page:
-                import webbrowser
-
-                webbrowser.open(url)
+            if open_page and not _open_in_browser(url):
+                print(f"--open: no web browser could be opened here; the page is {page.resolve()}",
+                      file=sys.stderr)
         if check:
             failures = print_check(report, info, sys.stdout)
             # sys.exit, not typer.Exit: app(standalone_mode=False) returns Exit codes unused

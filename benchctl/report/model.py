@@ -127,6 +127,8 @@ class RunReport:
     campaign_name: str = ""
     campaign_text: str = ""
     versions: dict[str, str] = field(default_factory=dict)
+    #: the experiment's metadata stored in the run file (key -> text or number)
+    metadata: dict[str, Any] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -195,6 +197,13 @@ class CampaignReport:
     campaign_path: str | None = None
     #: the run selection the report covers (``--only``/``-k``; None: every run)
     selection: dict[str, Any] | None = None
+    #: what a report with a selection, ``--set`` or ``--filter`` is a variant of (id, options,
+    #: text, of, parent_report: :func:`benchctl.report.service.variant_of`); None: the
+    #: campaign's default report
+    variant: dict[str, Any] | None = None
+    #: where the data came from: bench, firmware, capture times, software, hosts, metadata,
+    #: analysis settings' sources (:func:`benchctl.report.compute.provenance.provenance`)
+    provenance: dict[str, Any] = field(default_factory=dict)
     #: the campaign's ``expect:`` judged per matching run (:mod:`benchctl.report.compute.expect`)
     expectations: list[ExpectationResult] = field(default_factory=list)
     #: which mechanism makes the comb (:mod:`benchctl.report.compute.mechanism`; None: not judged)

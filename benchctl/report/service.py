@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 import platform
 from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
@@ -24,6 +26,7 @@ from benchctl.report.compute.filters_campaign import campaign_filter_table
 from benchctl.report.compute.mechanism import mechanism_verdict
 from benchctl.report.compute.notes import hoist_common_notes
 from benchctl.report.compute.options import Selection, apply_overrides
+from benchctl.report.compute.provenance import provenance, settings_source
 from benchctl.report.files import write_files
 from benchctl.report.model import CampaignReport
 from benchctl.report.render import writers
@@ -35,6 +38,8 @@ CURVES_H5 = "curves.h5"
 REPORT_HTML = "report.html"
 REPORT_JSON = "report.json"
 SUMMARY_CSV = "summary.csv"
+#: folder of a run directory that holds the variant reports (``reports/<variant id>/``)
+VARIANTS = "reports"
 
 
 def versions() -> dict[str, str]:
@@ -73,7 +78,9 @@ def build_report(results_dir: Path | None, *, jobs: int | None = None,
     first_error: ConfigError | None = None
     total = len(paths)
     chosen: list[Path] = []
+    covered: list[RunData] = []  # the readable runs the report covers (its provenance)
     for p in paths:
+        run: RunData | None = None
         try:
             run = read_run(p)
         except ConfigError as exc:
@@ -81,9 +88,12 @@ def build_report(results_dir: Path | None, *, jobs: int | None = None,
             ident: tuple[int, str, dict[str, Any]] = (batch.index_of(p), p.stem, {})
         else:
             readable.append(run)
-            ident = (run.spec.index, run.spec.run_id, run.spec.settings())
+            # -k selects on the experiment's metadata like on the settings (keys never clash)
+            ident = (run.spec.index, run.spec.run_id, {**run.metadata, **run.spec.settings()})
         if selection is None or not selection.active or selection.matches(*ident):
             chosen.append(p)
+            if run is not None:
+                covered.append(run)
     if not readable:
         assert first_error is not None
         raise ConfigError(f"no readable run file in {folder}: {first_error}")
@@ -114,7 +124,62 @@ def build_report(results_dir: Path | None, *, jobs: int | None = None,
     report.filters_campaign = campaign_filter_table(report.good_runs)
     if selection is not None and selection.active:
         report.selection = {**(selection.to_json() or {}), "runs": len(runs), "of": total}
+    report.variant = variant_of(folder, selection, sets or {}, filters, settings)
+    report.provenance = provenance(covered or readable, report_versions=report.versions,
+                                   settings_from=settings_source(
+                                       settings, info.settings.model_fields_set, sets or {},
+                                       bool(filters)))
     return report, info
+
+
+def variant_of(folder: Path, selection: Selection | None, sets: dict[str, Any],
+               filters: Sequence[Any], settings: dict[str, Any]) -> dict[str, Any] | None:
+    """What a report with ``--only``/``-k``, ``--set`` or ``--filter`` is a variant of (None:
+    the campaign's default report).
+
+    ``id``: the first 8 hex digits of the SHA-256 of the options in a canonical form (run
+    indices sorted, ``-k`` expressions sorted, each ``--set`` value as validated, each
+    ``--filter`` as its validated parameters, in order), so the same options give the same
+    folder ``reports/<id>/``; ``options``: the options as given; ``text``: them as one line;
+    ``of``: the run directory; ``parent_report``: its default report.html.
+    """
+    active = selection is not None and selection.active
+    if not (active or sets or filters):
+        return None
+    from benchctl.analysis.filters.spec import filter_label
+
+    options: dict[str, Any] = {}
+    canonical: dict[str, Any] = {}
+    if active:
+        assert selection is not None
+        options.update(only=selection.only_text, k=list(selection.exprs))
+        canonical.update(only=sorted(selection.only) if selection.only is not None else None,
+                         k=sorted(selection.exprs))
+    if sets:
+        options["set"] = dict(sets)
+        canonical["set"] = {k: settings.get(k) for k in sorted(sets)}
+    if filters:
+        options["filter"] = [filter_label(f) for f in filters]
+        canonical["filter"] = [f.model_dump(mode="json") for f in filters]
+    text = " ".join([*(f"--set {k}={v if isinstance(v, str) else json.dumps(v)}"
+                       for k, v in options.get("set", {}).items()),
+                     *(f"--filter {f}" for f in options.get("filter", []))])
+    if active:
+        assert selection is not None
+        text = f"{selection.describe()} {text}".strip()
+    digest = hashlib.sha256(json.dumps(canonical, sort_keys=True, separators=(",", ":"),
+                                       default=str).encode()).hexdigest()[:8]
+    of = folder.resolve()  # the stamp directory, not a ``latest`` link that moves on
+    return {"id": digest, "options": options, "text": text, "of": str(of),
+            "parent_report": str(of / REPORT_HTML)}
+
+
+def default_out(report: CampaignReport) -> Path:
+    """Where a report is written without ``--out``: the run directory for the campaign's
+    default report, ``<run dir>/reports/<variant id>/`` for a variant (so a variant never
+    overwrites the default report, nor one variant another)."""
+    folder = Path(report.results_dir)
+    return folder if report.variant is None else folder / VARIANTS / report.variant["id"]
 
 
 def campaign_copy_notes(copy: Path | None, runs: list[RunData]) -> list[str]:
@@ -135,8 +200,9 @@ def campaign_copy_notes(copy: Path | None, runs: list[RunData]) -> list[str]:
 
 
 def write_outputs(report: CampaignReport, out: Path | None = None) -> list[Path]:
-    """Write report.html, report.json and summary.csv into ``out`` (default: results dir)."""
-    folder = Path(report.results_dir) if out is None else Path(out)
+    """Write curves.h5, report.html, report.json and summary.csv into ``out`` (default:
+    :func:`default_out`)."""
+    folder = default_out(report) if out is None else Path(out)
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -149,7 +215,7 @@ def write_outputs(report: CampaignReport, out: Path | None = None) -> list[Path]
             {"campaign": report.campaign_name, "generated_utc": report.generated_utc,
              "results_dir": report.results_dir})
         return [curves_path, *write_files([
-            (folder / REPORT_HTML, html.render(report)),
+            (folder / REPORT_HTML, html.render(report, folder)),
             (folder / REPORT_JSON, writers.report_json_text(report)),
             (folder / SUMMARY_CSV, writers.summary_csv_text(report)),
         ])]

@@ -287,3 +287,56 @@ def cell_text(col: Column, value: Any, compact: bool = False) -> str:
 def selection_text(selection: dict[str, Any], shown: int, total: int) -> str:
     """``--only 3,5 -k usart_baud=104000: 2 of 9 runs`` (the page's meta line)."""
     return f"{selection.get('text', '')}: {shown} of {total} runs"
+
+
+def _distinct_text(values: list[dict[str, Any]], total: int) -> str:
+    """One value (held by every run) as is; several as ``a (3 runs); b (2 runs)``."""
+    def text(v: Any) -> str:
+        return "not given" if v is None else str(v)
+
+    if len(values) == 1 and values[0]["runs"] == total:
+        return text(values[0]["value"])
+    return "; ".join(f"{text(v['value'])} ({v['runs']} run{'s' * (v['runs'] != 1)})"
+                     for v in values)
+
+
+def provenance_table(report: CampaignReport) -> Table:
+    """Where the data came from (report.provenance) as ``item``/``value`` rows: bench, data
+    source, firmware, capture times, campaign file and hash, software and hosts of capture and
+    report, then one row per metadata key."""
+    p = report.provenance
+    n = int(p.get("runs", 0))
+    soft = p.get("report_software", {})
+    commit = soft.get("commit")
+    rows: list[tuple[str, str]] = [
+        ("bench", _distinct_text(p.get("benches", []), n)),
+        ("data from", _distinct_text(p.get("kinds", []), n)),
+        ("firmware (*IDN?)", _distinct_text(p.get("firmware", []), n)),
+        ("capture start (UTC)", str(p.get("capture_start_utc") or "not recorded")),
+        ("capture end (UTC)", str(p.get("capture_end_utc") or "not recorded")),
+        ("campaign file", _distinct_text(p.get("campaign_file", []), n)),
+        ("campaign SHA-256", _distinct_text(p.get("campaign_sha256", []), n)),
+        ("captured with", _distinct_text(p.get("capture_software", []), n)),
+        ("capture host", _distinct_text(p.get("capture_host", []), n)),
+        ("report by", f"benchctl {soft.get('benchctl', 'unknown')}"
+                      + (f" (commit {commit})" if commit else " (git commit not available)")),
+        ("report host", str(p.get("report_host", "unknown"))),
+    ]
+    rows += [(f"metadata: {k}", _distinct_text(v, n)) for k, v in p.get("metadata", {}).items()]
+    return Table([Column("item", "item"), Column("value", "value")],
+                 [{"item": a, "value": b} for a, b in rows])
+
+
+def settings_table(report: CampaignReport) -> Table:
+    """The analysis settings used: ``setting``, ``value`` (JSON text for lists and mappings)
+    and ``from`` (``campaign``, ``--set``, ``--filter`` or ``default``)."""
+    import json
+
+    source = report.provenance.get("analysis_settings_source", {})
+    rows = []
+    for key in sorted(report.analysis_settings):
+        value = report.analysis_settings[key]
+        text = value if isinstance(value, str) else json.dumps(value, ensure_ascii=False)
+        rows.append({"setting": key, "value": text, "from": source.get(key, "")})
+    return Table([Column("setting", "setting"), Column("value", "value"),
+                  Column("from", "from")], rows)

@@ -52,11 +52,12 @@ def resolve_results_dir(path: Path | None, default_root: Path = Path("results"))
         return found
     if _has_runs(root):
         return root
-    # an output root: pick the newest campaign run directory below it
+    # an output root: the run directory with the newest campaign stamp below it (never the
+    # most recently modified one: writing a report into an older campaign modifies it)
     candidates = [d for c in sorted(root.iterdir()) if c.is_dir()
                   for d in [outdir.find_latest(c)] if d is not None and _has_runs(d)]
     if candidates:
-        return max(candidates, key=lambda d: (d.stat().st_mtime, d.name))
+        return max(candidates, key=lambda d: outdir.stamp_key(d.name))
     raise ConfigError(f"{root}: no run files (*.h5) found (expected <dir>/runs/*.h5)")
 
 
@@ -131,7 +132,7 @@ def analyse_file(path: str, settings_override: dict[str, Any] | None = None,
     base = RunReport(path=path, run_id=run.spec.run_id, index=run.spec.index, status=run.status,
                      error=run.error, settings=run.spec.settings(),
                      bench=run.bench.model_dump(mode="json"), campaign_name=run.spec.campaign,
-                     campaign_text=run.campaign_yaml,
+                     campaign_text=run.campaign_yaml, metadata=dict(run.metadata),
                      versions={k[len("version_"):]: str(v) for k, v in run.attrs.items()
                                if k.startswith("version_")})
     if run.status != "complete":

@@ -15,6 +15,7 @@ from benchctl.report.tables import (
     Measured,
     cell_text,
     expectations_table,
+    provenance_table,
     summary_table,
 )
 
@@ -68,8 +69,31 @@ def print_report(report: CampaignReport, stream: TextIO | None = None,
     for run in report.bad_runs:
         console.print(f"run {run.index} {run.run_id} {run.status}: {run.error}", markup=False,
                       highlight=False)
+    print_provenance(report, console)
     print_notes(report, console)
     print_expectations(report, console)
+
+
+#: provenance rows printed in the terminal (all are in report.html and report.json)
+TERMINAL_PROVENANCE = ("bench", "data from", "firmware (*IDN?)", "capture start (UTC)",
+                       "capture end (UTC)")
+
+
+def print_provenance(report: CampaignReport, console: Console) -> None:
+    """``provenance: bench …; data from …; …`` (one line), a warning line when some data come
+    from software, and one ``metadata: key=value …`` line when the runs have metadata."""
+    if not report.provenance:
+        return
+    rows = {r["item"]: r["value"] for r in provenance_table(report).rows}
+    shown = "; ".join(f"{k} {rows[k]}" for k in TERMINAL_PROVENANCE if k in rows)
+    console.print(f"provenance: {shown}", markup=False, highlight=False)
+    if report.provenance.get("not_hardware_runs"):
+        console.print("SIMULATED BENCH: these data do not come from sensor hardware",
+                      markup=False, highlight=False)
+    meta = [f"{k.removeprefix('metadata: ')}={v}" for k, v in rows.items()
+            if k.startswith("metadata: ")]
+    if meta:
+        console.print("metadata: " + " ".join(meta), markup=False, highlight=False)
 
 
 def print_notes(report: CampaignReport, console: Console) -> None:

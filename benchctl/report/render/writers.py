@@ -80,6 +80,7 @@ def run_to_json(run: RunReport) -> dict[str, Any]:
         "status": run.status,
         "error": run.error,
         "settings": run.settings,
+        "metadata": run.metadata,
         "raw_check": run.raw_check,
         "raw_matches_stored": run.raw_matches,
         "metrics": {name: metric_json(run, name) for name in METRICS
@@ -118,6 +119,8 @@ def report_to_json(report: CampaignReport) -> dict[str, Any]:
         "versions": report.versions,
         "analysis_settings": report.analysis_settings,
         "selection": report.selection,  # --only/-k and how many runs it kept; null: all runs
+        "variant": report.variant,  # what a report with options is a variant of; null: none
+        "provenance": report.provenance,
         "metric_units": {m.name: m.unit for m in METRICS.values()},
         "notes": list(report.notes),  # about the campaign: provenance, notes of every run
         "runs": [run_to_json(r) for r in report.runs],

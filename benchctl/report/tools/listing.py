@@ -31,6 +31,9 @@ class RunDirInfo:
     source: str  # summary.json | journal | run files
     latest: bool = False
     report: str | None = None
+    #: every report of the run directory: the default one first, then each variant
+    #: (``reports/<id>/``), with its options and run selection (:func:`reports_of`)
+    reports: list[dict[str, Any]] = field(default_factory=list)
 
 
 @dataclass
@@ -93,7 +96,43 @@ def run_dir_info(campaign: str, run_dir: Path, latest: Path | None) -> RunDirInf
     return RunDirInfo(campaign=campaign, stamp=run_dir.name, path=str(run_dir), status=status,
                       counts=counts, source=source,
                       latest=latest is not None and run_dir.resolve() == latest.resolve(),
-                      report=str(page) if page.is_file() else None)
+                      report=str(page) if page.is_file() else None, reports=reports_of(run_dir))
+
+
+def _report_entry(folder: Path) -> dict[str, Any] | None:
+    """``{path, variant, options, runs, of, generated_utc}`` of the report.html in
+    ``folder`` (None without one); ``options`` is "" for the campaign's default report,
+    None when its report.json is missing or unreadable."""
+    page = folder / "report.html"
+    if not page.is_file():
+        return None
+    entry: dict[str, Any] = {"path": str(page), "variant": None, "options": None,
+                             "runs": None, "of": None, "generated_utc": None}
+    try:
+        doc = json.loads((folder / "report.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError):
+        return entry
+    if not isinstance(doc, dict):
+        return entry
+    variant = doc.get("variant") if isinstance(doc.get("variant"), dict) else None
+    sel = doc.get("selection") if isinstance(doc.get("selection"), dict) else None
+    runs = doc.get("runs") if isinstance(doc.get("runs"), list) else []
+    entry.update(variant=variant.get("id") if variant else None,
+                 options=str(variant.get("text", "")) if variant else "",
+                 runs=sel.get("runs") if sel else len(runs),
+                 of=sel.get("of") if sel else len(runs),
+                 generated_utc=doc.get("generated_utc"))
+    return entry
+
+
+def reports_of(run_dir: Path) -> list[dict[str, Any]]:
+    """The reports of a run directory: its default report.html, then each variant
+    ``reports/<id>/report.html`` (by id)."""
+    folders = [run_dir]
+    variants = run_dir / "reports"
+    if variants.is_dir():
+        folders += sorted(p for p in variants.iterdir() if p.is_dir() and not p.is_symlink())
+    return [e for f in folders for e in [_report_entry(f)] if e is not None]
 
 
 def list_results(root: Path) -> list[CampaignListing]:

@@ -17,6 +17,7 @@ from benchctl.report.render.html.filters import (
     filter_figures_html,
     filters_html,
 )
+from benchctl.report.render.html.provenance import banner_html, provenance_html, variant_html
 from benchctl.report.render.plots import campaign as plots_campaign
 from benchctl.report.render.plots import sweep
 from benchctl.report.tables import (
@@ -46,6 +47,10 @@ figure{margin:0.5em 0}figure svg{max-width:100%;height:auto}
 .warn{color:#a00;font-weight:bold}p.warn{border-left:4px solid #a00;padding-left:0.5em}
 tr.caveat td{background:#fff3f3}td.wrap{white-space:normal;min-width:16em}
 section.run{border-left:3px solid #ddd;padding-left:1em;margin:1em 0}
+p.banner{background:#fff4d6;border:2px solid #c80;padding:0.5em 1em}
+p.variant{background:#eef4ff;border-left:4px solid #36c;padding:0.3em 0.6em}
+table.provenance td,table.settings td{white-space:normal;word-break:break-word}
+table.provenance th,table.settings th{text-align:left}details.settings{margin:0.5em 0}
 """
 
 
@@ -184,21 +189,24 @@ def _selection_line(report: CampaignReport) -> str:
     return "<br>selection: " + _e(selection_text(sel, sel["runs"], sel["of"]))
 
 
-def render(report: CampaignReport) -> str:
-    """The whole page as text."""
+def render(report: CampaignReport, out_dir: Path | None = None) -> str:
+    """The whole page as text; ``out_dir``: where it is written (a variant's link to the
+    default report is relative to it)."""
     bad = report.bad_runs
     versions = ", ".join(f"{k} {v}" for k, v in sorted(report.versions.items()))
-    settings = ", ".join(f"{k}={v}" for k, v in sorted(report.analysis_settings.items()))
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
         f"<title>benchctl report: {_e(report.campaign_name)}</title>",
         f"<style>{CSS}</style></head><body>",
         f"<h1>benchctl report: {_e(report.campaign_name)}</h1>",
+        banner_html(report),
+        variant_html(report, out_dir),
         f'<p class="meta">results: {_e(report.results_dir)} · generated {_e(report.generated_utc)}'
         f" · {len(report.runs)} runs ({len(report.good_runs)} analysed, {len(bad)} failed)"
         f"{_selection_line(report)}"
-        f"<br>versions: {_e(versions)}<br>analysis settings: {_e(settings)}</p>",
+        f"<br>versions: {_e(versions)}<br>analysis settings: the table under "
+        '<a href="#provenance">Provenance</a></p>',
         "<h2>Summary</h2>",
         table_html(key_summary_table(report), "summary"),
         f'<p class="meta">uncertainties: {_e(LEGEND)}</p>',
@@ -209,6 +217,7 @@ def render(report: CampaignReport) -> str:
     if bad:
         parts += ['<h2 class="bad">Failed, aborted and unreadable runs</h2>',
                   table_html(failures_table(report), "failures")]
+    parts.append(provenance_html(report))
     parts.append(campaign_section(report))
     parts.append("<h2>Runs</h2>")
     parts += [run_section(r) for r in report.good_runs]
@@ -220,4 +229,4 @@ def write_html(report: CampaignReport, path: Path) -> Path:
     """Write report.html atomically (unique temp file, fsync, os.replace, dir fsync)."""
     from benchctl.report.files import atomic_write_text
 
-    return atomic_write_text(path, render(report))
+    return atomic_write_text(path, render(report, path.parent))
