@@ -110,3 +110,18 @@ def test_analyze_real_adis16405_matches_published_allan_minimum(monkeypatch, cap
     assert m["tau_at_adev_min"]["value"] == pytest.approx(10.24)
     assert m["adev_min"]["value"] == pytest.approx(292.0, rel=0.005)
     assert m["adev_min"]["unit"] == "µg"
+
+
+def test_analyze_text_prints_every_note_of_the_json(tmp_path: Path, monkeypatch,
+                                                    capsys) -> None:
+    """Issue 21: the notes that qualify numbers (e.g. why no comb was counted) are in the
+    text output too, not only in --json."""
+    f = make_run_file(tmp_path / "0000_r000.h5", n_frames=20_000)
+    code, out, err = run_cli(["analyze", str(f), "--json"], monkeypatch, capsys)
+    assert code == 0, err
+    notes = json.loads(out)["notes"]
+    assert notes
+    code, out, err = run_cli(["analyze", str(f)], monkeypatch, capsys)
+    assert code == 0, err
+    for k, note in enumerate(notes, 1):
+        assert f"note {k}: {note}" in out.splitlines()
