@@ -41,8 +41,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "ports": ("ports", "List the serial ports of this host (device, description, hardware "
               "id), or with --labgrid the places and resources of a labgrid lab (exit 3 if "
               "unreachable)."),
-    "probe": ("ports", "Identify the device on a port: *IDN?, STAT?, CONF? (exit 3 if nothing "
-              "answers); a labgrid:// place is locked and acquired for it, then released."),
+    "probe": ("ports", "Identify the device on a port or a bench config's port: *IDN?, STAT?, "
+              "CONF? (exit 3 if nothing answers); a labgrid:// place is locked and acquired "
+              "for it, then released."),
     "calibrate": ("calibrate", "Measure bit times per frame, SPI cost and sensor clock factor "
                   "through the protocol."),
 }

@@ -210,7 +210,8 @@ def test_run_table_says_before_after_ratio_and_status() -> None:
 
 @pytest.fixture(scope="module")
 def reported(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Two runs whose campaign has a Kalman filter, reported with ``--filter lms:order=4``."""
+    """Two runs whose campaign has a Kalman filter, reported with ``--filter lms:order=4``
+    (the variant report's folder)."""
     d = make_results_dir(tmp_path_factory.mktemp("filters"), [RUN, {**RUN, "seed": 1}],
                          text=campaign_text("synthetic", analysis=CAMPAIGN_FILTERS))
     with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(io.StringIO()):
@@ -220,7 +221,8 @@ def reported(tmp_path_factory: pytest.TempPathFactory) -> Path:
             cli.main()
         except SystemExit as exc:
             assert not exc.code, exc
-    return d
+    [variant] = (d / "reports").iterdir()  # --filter: a variant report, beside the campaign's
+    return variant
 
 
 def test_report_filter_option_is_added_after_the_campaign_filters(reported: Path) -> None:

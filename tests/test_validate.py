@@ -220,7 +220,7 @@ def test_one_line_per_file_mixed(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert lines_of(out) == [f"ok: {good} (66 runs)"] * 2
     assert lines_of(err) == [f"{bad}:21:1: x: unknown key (allowed: name, description, bench, "
                              "output, sweep, zip, exclude, repeats, order, seed, capture, "
-                             "analysis, limits, expect)"]
+                             "analysis, limits, expect, metadata)"]
 
 
 @pytest.mark.parametrize("libyaml", [True, False])
@@ -290,7 +290,7 @@ def test_schema(capsys: pytest.CaptureFixture[str]) -> None:
     props = schema["properties"]
     assert set(props) == {"name", "description", "bench", "output", "sweep", "zip", "exclude",
                           "repeats", "order", "seed", "capture", "analysis", "limits",
-                          "expect"}
+                          "expect", "metadata"}
     assert schema["additionalProperties"] is False
     sweep = schema["$defs"]["Sweep"]["properties"]
     assert "Hz" in sweep["odr_hz"]["description"]
