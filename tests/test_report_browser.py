@@ -189,7 +189,9 @@ def test_mismatch_campaign_report_in_chromium(tmp_path: Path) -> None:
         proc = subprocess.run([sys.executable, "-m", "benchctl", *args], cwd=repo,
                               capture_output=True, text=True, timeout=600, check=False)
         assert proc.returncode == 0, proc.stderr[-2000:]
-    res = load_page(latest / "report.html", tmp_path / "profile")
+    variants = sorted((latest / "reports").glob("*/report.html"))  # a selection: a variant
+    assert len(variants) == 1, variants
+    res = load_page(variants[0], tmp_path / "profile")
     assert res.console == [] and res.errors == []
     fig = re.search(r'<figure class="plot" data-plot="mismatch">(.*?)</figure>', res.dom, re.S)
     assert fig, "no mismatch figure"
