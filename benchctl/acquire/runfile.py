@@ -28,9 +28,16 @@ from benchctl.errors import ConfigError
 # --------------------------------------------------------------------------- read
 
 
+#: HDF5 dimension-scale bookkeeping (``store.attach_dimension``; netCDF-4), not metadata
+_SCALE_ATTRS = frozenset({"DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME",
+                          "_Netcdf4Dimid", "_Netcdf4Coordinates"})
+
+
 def _attrs(obj: h5py.HLObject) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for key, value in obj.attrs.items():
+        if key in _SCALE_ATTRS:
+            continue
         if isinstance(value, bytes):
             value = value.decode("utf-8")
         elif isinstance(value, np.generic):

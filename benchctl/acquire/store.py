@@ -45,6 +45,9 @@ CHUNK = 1 << 18
 WRITE_SLICE = 1 << 22
 COMPRESSION = "gzip"
 COMPRESSION_LEVEL = 1  # deflate level: 1 is ~2x faster than 4 for ~3 % more bytes
+#: NAME netCDF-4 gives a dimension scale that is not a variable (netCDF-C and h5netcdf, so
+#: xarray, read such a dataset as a named dimension; it is never written, so holds no bytes)
+NETCDF_BARE_DIMENSION = "This is a netCDF dimension but not a netCDF variable."
 
 
 @dataclass
@@ -141,6 +144,18 @@ def _set_attrs(obj: h5py.HLObject, values: dict[str, Any]) -> None:
         obj.attrs[key] = "" if value is None else value
 
 
+def attach_dimension(group: h5py.Group, name: str, *datasets: h5py.Dataset) -> h5py.Dataset:
+    """Give the 1-D ``datasets`` (equal length) the named dimension ``name``: an HDF5
+    dimension scale in ``group`` without data (netCDF-4's bare dimension), so netCDF readers
+    (xarray with h5netcdf) see ``name`` instead of placeholder dimensions."""
+    n = int(datasets[0].shape[0])
+    dim = group.create_dataset(name, shape=(n,), dtype="f4")
+    dim.make_scale(f"{NETCDF_BARE_DIMENSION}{n:10d}")
+    for ds in datasets:
+        ds.dims[0].attach_scale(dim)
+    return dim
+
+
 def _chunked(
     group: h5py.Group, name: str, data: np.ndarray, dtype: str, *, shuffle: bool
 ) -> h5py.Dataset:
@@ -189,7 +204,9 @@ def _write_contents(f: h5py.File, record: RunRecord, context: RunContext) -> Non
     raw = np.frombuffer(record.raw, dtype=np.uint8)
     g_raw = f.create_group("raw")
     ds = _chunked(g_raw, "bytes", raw, "u1", shuffle=False)
-    _set_attrs(ds, {"unit": "byte", "description": "measured stream payload as received"})
+    _set_attrs(ds, {"unit": "byte", "units": "byte",
+                    "description": "measured stream payload as received"})
+    attach_dimension(g_raw, "byte", ds)
     # samples
     lsb_per_g = adxl346.lsb_per_g(spec.range_g, spec.full_res)
     ds = _chunked(f, "samples", record.samples.astype(np.int16, copy=False), "i2", shuffle=True)
@@ -197,6 +214,7 @@ def _write_contents(f: h5py.File, record: RunRecord, context: RunContext) -> Non
         ds,
         {
             "unit": "LSB",
+            "units": "LSB",
             "lsb_per_g": lsb_per_g,
             "g_per_lsb": 1.0 / lsb_per_g,
             "axis": spec.axis,
@@ -207,6 +225,7 @@ def _write_contents(f: h5py.File, record: RunRecord, context: RunContext) -> Non
             "resolution_bits": adxl346.resolution_bits(spec.range_g, spec.full_res),
         },
     )
+    attach_dimension(f, "sample", ds)
     # decoder statistics
     g_dec = f.create_group("decoder")
     _set_attrs(g_dec, {k: (-1 if v is None else v) for k, v in record.decoder.as_dict().items()})
@@ -271,10 +290,14 @@ def _write_contents(f: h5py.File, record: RunRecord, context: RunContext) -> Non
             _set_attrs(g_rb, {"notes_json": json.dumps(rb.notes)})
     # host timestamps of received chunks
     g_host = f.create_group("host")
-    ds = g_host.create_dataset("chunk_times_s", data=np.asarray(record.chunk_times_s, "f8"))
-    _set_attrs(ds, {"unit": "s", "reference": "time.monotonic() at the STREAM command"})
+    times = g_host.create_dataset("chunk_times_s", data=np.asarray(record.chunk_times_s, "f8"))
+    _set_attrs(times, {"unit": "s", "units": "s",
+                       "reference": "time.monotonic() at the STREAM command"})
     ds = g_host.create_dataset("chunk_end_offsets", data=np.asarray(record.chunk_end_offsets, "i8"))
-    _set_attrs(ds, {"unit": "byte", "description": "payload bytes received up to each chunk"})
+    _set_attrs(ds, {"unit": "byte", "units": "byte",
+                    "description": "payload bytes received up to each chunk"})
+    if times.shape == ds.shape:
+        attach_dimension(g_host, "chunk", times, ds)
     # prediction from the bench profile
     g_pred = f.create_group("prediction")
     if record.prediction is not None:

@@ -19,8 +19,9 @@ settings adds ``adev_filter<i>``, ``psd_filter<i>``, ``fit_ieee952_filter<i>`` (
 above) and its measured response ``step_filter<i>`` (t_s (s), response (1)) and
 ``transfer_filter<i>`` (f_hz (Hz), gain, asd_ratio (1), group_delay_s (s)), each with the
 attribute ``filter`` = its label. The curves file (``curves.h5`` beside report.json) holds
-``/runs/<index>_<run_id>/<curve>/<column>`` datasets with a ``unit`` attribute, the curve's
-attributes on its group, and the run's settings as JSON on the run group.
+``/runs/<index>_<run_id>/<curve>/<column>`` datasets with ``units`` (CF) and ``unit``
+attributes, the first column an HDF5 dimension scale of the others (a netCDF coordinate), the
+curve's attributes on its group, and the run's settings as JSON on the run group.
 """
 
 from __future__ import annotations
@@ -213,9 +214,15 @@ def write_curves(path: Path, runs: list[tuple[str, dict[str, Any], dict[str, Cur
                     cg = g.create_group(name)
                     for k, v in c.attrs.items():
                         cg.attrs[k] = _attr(v)
+                    scale = None
                     for col, arr in c.columns.items():
                         ds = cg.create_dataset(col, data=np.asarray(arr))
-                        ds.attrs["unit"] = c.units[col]
+                        ds.attrs["unit"] = ds.attrs["units"] = c.units[col]  # old, CF
+                        if scale is None:  # the first column is the others' dimension
+                            ds.make_scale(col)
+                            scale = ds
+                        else:
+                            ds.dims[0].attach_scale(scale)
             f.flush()
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
