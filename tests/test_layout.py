@@ -24,7 +24,10 @@ ALLOWED: dict[str, set[str]] = {
     "commands": {"report", "acquire", "campaign", "bench", "analysis", "errors"},
     "cli": {"commands", "errors"},
     "__main__": {"cli"},
-    "__init__": set(),
+    # the Python API (docs/api.md): after report/ in the flow; only the package root's lazy
+    # names import it
+    "api": {"report", "analysis", "acquire", "campaign", "bench", "errors"},
+    "__init__": {"api"},
 }
 MAX_LINES = 400
 
@@ -78,6 +81,14 @@ def test_imports_go_one_way() -> None:
             if there != here and there not in ALLOWED[here]:
                 bad.append(f"{name} -> {dep}")
     assert not bad, "imports against the flow: " + ", ".join(sorted(bad))
+
+
+def test_only_the_package_root_imports_the_api() -> None:
+    mods = _modules()
+    users = sorted(n for n, p in mods.items() if _stage(n) not in ("api", "__init__")
+                   and any(_stage(d) == "api" for d in _imports(p, mods)))
+    assert users == []
+    assert "benchctl.api" in _imports(mods["benchctl"], mods)  # the scan sees the lazy import
 
 
 def test_nothing_outside_sim_imports_the_simulator() -> None:

@@ -1,4 +1,5 @@
-"""``benchctl export RUN.h5|RESULTS_DIR``: curves, samples and metrics as CSV/NPZ (+ Kalibr).
+"""``benchctl export RUN.h5|RESULTS_DIR``: curves, samples and metrics as CSV/NPZ/netCDF
+(+ Kalibr).
 
 A run file is analysed like ``benchctl analyze`` does; a results directory like ``benchctl
 report`` does (every run, in parallel). Thin: see :mod:`benchctl.report.tools.export`.
@@ -26,7 +27,7 @@ def register(app: typer.Typer) -> None:
             typer.Option("--what", help="adev, psd, samples, metrics (repeat; default: adev, "
                          "psd, metrics)"),
         ] = None,
-        fmt: Annotated[str, typer.Option("--format", help="csv or npz")] = "csv",
+        fmt: Annotated[str, typer.Option("--format", help="csv, npz or netcdf")] = "csv",
         out: Annotated[
             Path | None, typer.Option("--out", help="output directory (default: ./export)")
         ] = None,

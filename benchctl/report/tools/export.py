@@ -5,10 +5,14 @@ ranges), ``psd`` (the sample PSD, and the torn-event spectrum when it was comput
 with each noise-reduction filter's curves (``adev_filter<i>``, ``fit_ieee952_filter<i>``,
 ``psd_filter<i>``),
 ``samples`` (decoded samples: index, time s, LSB, g), ``metrics`` (one long table: run, metric,
-value, unit). Formats: ``csv`` (one file per run and curve, header ``column [unit]``) or
+value, unit). Formats: ``csv`` (one file per run and curve, header ``column [unit]``),
 ``npz`` (one file per run and kind, arrays named ``<curve>.<column>``, units in
-``<curve>.<column>.unit``). ``--kalibr`` also writes a Kalibr ``imu.yaml`` per run
-(:mod:`benchctl.report.tools.kalibr`). File names start with ``<index>_<run_id>``.
+``<curve>.<column>.unit``) or ``netcdf`` (one netCDF-4 file per run and kind, for
+``xarray.open_dataset``: the curves as :func:`benchctl.report.tools.netcdf.curves_dataset`
+lays them out, the samples as :func:`benchctl.report.tools.run_dataset.run_dataset` does,
+without the raw bytes; the metrics stay metrics.csv). ``--kalibr`` also writes a Kalibr
+``imu.yaml`` per run (:mod:`benchctl.report.tools.kalibr`). File names start with
+``<index>_<run_id>``.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from benchctl.report.model import RunReport
 from benchctl.report.tools.kalibr import kalibr_yaml
 
 KINDS = ("adev", "psd", "samples", "metrics")
+FORMATS = ("csv", "npz", "netcdf")
 #: curve names exported per kind (those a run has)
 CURVES_OF = {
     "adev": ("adev", "fit_ieee952", "fit_bench", "adev_raw", "fit_ieee952_raw", "fit_bench_raw"),
@@ -83,6 +88,23 @@ def samples_curve(run: RunReport) -> Curve:
                           "value_g": lsb / lsb_per_g},
                  units={"index": "1", "t_s": "s", "value_lsb": "LSB", "value_g": "g"},
                  attrs={"frame_rate_hz": float(rate), "lsb_per_g": lsb_per_g})
+
+
+def _netcdf(path: Path, run: RunReport, kind: str) -> Path:
+    """One run's ``kind`` as a netCDF-4 file: the samples re-decoded from the raw bytes on
+    their MCU time coordinate (no raw bytes), or the kind's curves."""
+    from benchctl.report.tools.netcdf import curves_dataset, flat_settings, write_netcdf
+    from benchctl.report.tools.run_dataset import run_dataset
+
+    if kind == "samples":
+        data = read_run(Path(run.path))
+        ds = run_dataset(data, raw=False, samples=data.redecode())
+        ds["samples"].attrs["long_name"] += ", re-decoded from the raw bytes"
+    else:
+        ds = curves_dataset({n: run.curves[n] for n in curve_names(run, kind)},
+                            {"index": run.index, "run_id": run.run_id,
+                             **flat_settings(run.settings)})
+    return write_netcdf(ds, path)
 
 
 #: the uncertainty columns of metrics.csv (empty where the metric has none of that kind)
@@ -145,8 +167,8 @@ def export_runs(runs: Sequence[RunReport], out_dir: Path, what: Sequence[str],
     bad = [w for w in what if w not in KINDS]
     if bad:
         raise ConfigError(f"--what: {bad[0]!r} is not allowed (allowed: {', '.join(KINDS)})")
-    if fmt not in ("csv", "npz"):
-        raise ConfigError(f"--format: {fmt!r} is not allowed (allowed: csv, npz)")
+    if fmt not in FORMATS:
+        raise ConfigError(f"--format: {fmt!r} is not allowed (allowed: {', '.join(FORMATS)})")
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -159,6 +181,9 @@ def export_runs(runs: Sequence[RunReport], out_dir: Path, what: Sequence[str],
         key = run_key(r)
         for kind in ("adev", "psd", "samples"):
             if kind not in what:
+                continue
+            if fmt == "netcdf":
+                written.append(_netcdf(out_dir / f"{key}.{kind}.nc", r, kind))
                 continue
             curves = ({"samples": samples_curve(r)} if kind == "samples" else
                       {n: r.curves[n] for n in curve_names(r, kind)})
