@@ -1,5 +1,5 @@
-"""CLI start-up: ``benchctl --help``, ``validate``, ``plan`` and ``ls`` against baselines measured
-in the same run (one command).
+"""CLI start-up: ``benchctl --help``, ``validate``, ``plan``, ``ls`` and ``import benchctl`` against
+baselines measured in the same run (one command).
 
     python benchmarks/bench_startup.py [--repeat 7]
 
@@ -7,7 +7,8 @@ Each row is a fresh ``python …`` process, timed from spawn to exit (best of ``
 clock and the child's CPU time from ``RUSAGE_CHILDREN``). Baselines: ``python -c pass`` (the
 interpreter), ``python -c "import numpy"`` (what any analysis needs) and the old start-up,
 every command module imported (``benchctl.cli`` with all of :data:`benchctl.cli.COMMANDS`
-registered, as ``--help`` did before commands were imported on use). The commands run on
+registered, as ``--help`` did before commands were imported on use); ``import xarray, pandas``
+shows what ``import benchctl`` avoids by resolving its API names on use. The commands run on
 campaigns/baud_sweep.yaml (validate, plan) and on a small results directory written here (ls).
 Prints the absolute figures, their ratios to the baselines and the target (≤ 0.3 s wall on
 this 2-core machine, idle) per command; exit status 1 when a target fails.
@@ -67,6 +68,8 @@ def main() -> int:
             ("python -c pass", [py, "-c", "pass"], False),
             ("python -c 'import numpy'", [py, "-c", "import numpy"], False),
             ("every command imported (old)", [py, "-c", eager], False),
+            ("import xarray, pandas", [py, "-c", "import xarray, pandas"], False),
+            ("import benchctl", [py, "-c", "import benchctl"], True),
             ("benchctl --help", [py, "-m", "benchctl", "--help"], True),
             ("benchctl validate", [py, "-m", "benchctl", "validate",
                                    "campaigns/baud_sweep.yaml"], True),

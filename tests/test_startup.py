@@ -1,7 +1,7 @@
 """Start-up: ``benchctl --help``, ``validate``, ``plan`` and ``ls`` import neither scipy nor
-matplotlib nor numba (a check of imports in a fresh ``python -X importtime -m benchctl``, not
-a timing: benchmarks/bench_startup.py times them), and the lazily assembled CLI prints the
-same help as the one with every command imported."""
+matplotlib nor numba nor xarray/pandas (a check of imports in a fresh ``python -X importtime -m
+benchctl``, not a timing: benchmarks/bench_startup.py times them), and the lazily assembled CLI
+prints the same help as the one with every command imported."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from test_report_fixtures import make_results_dir
 import benchctl
 
 ROOT = Path(benchctl.__file__).resolve().parents[1]
-HEAVY = ("scipy", "matplotlib", "numba", "llvmlite")
+HEAVY = ("scipy", "matplotlib", "numba", "llvmlite", "xarray", "pandas", "h5netcdf")
 
 
 def _run(args: list[str], *, columns: int = 80) -> subprocess.CompletedProcess[str]:
@@ -64,6 +64,26 @@ def test_light_commands_import_no_heavy_module(args: list[str], results: Path) -
     assert not _heavy(mods), _heavy(mods)
     if args[0] == "ls":
         assert "synthetic  (1 run directories" in proc.stdout
+
+
+def test_import_benchctl_is_light_and_its_api_resolves_on_use() -> None:
+    """``import benchctl`` imports no API module, xarray or pandas; the names of docs/api.md
+    resolve on first use, to the analysis library's functions for the re-exported ones."""
+    code = ("import sys\n"
+            "import benchctl\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in {'xarray', 'pandas'}"
+            " or m.startswith('benchctl.')))\n"
+            "import benchctl.analysis as a\n"
+            "print(benchctl.analyze_samples is a.analyze_samples, benchctl.analyze_run is "
+            "a.analyze_run, callable(benchctl.open_run), callable(benchctl.open_report), "
+            "callable(benchctl.open_curves))\n"
+            "print(set(benchctl.__all__) <= set(dir(benchctl)))\n"
+            "try:\n    benchctl.nothing\nexcept AttributeError as e:\n    print(e)\n")
+    proc = _run(["-X", "importtime", "-c", code])
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.splitlines() == ["[]", "True True True True True", "True",
+                                        "module 'benchctl' has no attribute 'nothing'"]
+    assert "benchctl.api.files" in _imported(proc.stderr)  # resolved on use
 
 
 def test_the_import_check_sees_heavy_modules() -> None:
