@@ -34,7 +34,8 @@ def open_run(path: str | os.PathLike[str], *, raw: bool = True) -> xarray.Datase
     counters (attributes ``time_source``, ``frame_period_s``, ``frame_period_resolution_s``
     say where it came from); ``raw`` (uint8, the received stream bytes, dimension ``byte``)
     unless ``raw=False``. Attributes: the run's settings, device read-back and provenance
-    (docs/api.md lists them). Memory: about 11 bytes per sample with ``raw``.
+    (docs/api.md lists them). Memory: 18 bytes per sample (time, g,
+    LSB) plus the raw bytes (3 or 5 per frame).
 
     Raises :class:`benchctl.errors.ConfigError` (one line naming the file) for a file that is
     not a readable benchctl run file.

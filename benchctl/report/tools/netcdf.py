@@ -7,7 +7,8 @@ A curve's coordinate is its ``tau_s``, ``f_hz`` or ``t_s`` column (else its firs
 Curves of one run share a dimension when their coordinates are equal (``adev`` and
 ``adev_raw``), and a fit's curve, whose τ are a subset of the ADEV's, is put on the ADEV's τ
 with NaN outside its fit range; any other coordinate gets a dimension of its own,
-``<curve>_<column>`` (``torn_psd_f_hz``). A variable is named ``<curve>_<column>``, or only
+``<curve>_<column>`` (e.g. ``torn_psd_f_hz`` when the torn-event spectrum's frequencies are
+not the PSD's). A variable is named ``<curve>_<column>``, or only
 ``<column>`` when that already starts with ``<curve>_`` (``adev_g``, ``psd_g2_hz``).
 """
 
