@@ -11,6 +11,7 @@ import h5py
 import pytest
 from cli_helpers import run_cli
 
+import benchctl
 from benchctl.acquire.runfile import read_run
 
 CAMPAIGN = """name: meta
@@ -76,6 +77,9 @@ def test_metadata_is_stored_reported_and_selectable(
     for f in files:  # --md over the campaign's; numbers stay numbers
         assert read_run(f).metadata == {"operator": "Bob", "temperature_c": 23.5,
                                         "dut": "SN-0042", "fixture": 7, "note": "after lunch"}
+    ds = benchctl.open_run(files[0])  # the Python API carries it too (docs/api.md)
+    assert ds.attrs["metadata_fixture"] == 7 and ds.attrs["metadata_operator"] == "Bob"
+    assert ds.attrs["bench_kind"] == "simulated" and ds.attrs["simulated"] == 1
     code, stdout, err = run_cli(["report", str(run_dir), "--jobs", "1"], capsys)
     assert code == 0, err
     assert "metadata: operator=Bob temperature_c=23.5 dut=SN-0042 fixture=7 note=after lunch" in (

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from benchctl.acquire.runfile import RunData
+from benchctl.report.compute.provenance import NOT_HARDWARE, bench_kind
 from benchctl.report.tools.netcdf import nc_attrs
 
 if TYPE_CHECKING:
@@ -68,10 +69,6 @@ def frame_timing(run: RunData) -> FrameTiming:
     return FrameTiming(None, None, "none", f"no time coordinate: {why} and no prediction")
 
 
-def _simulated(url: str) -> int:
-    return int(url.startswith("sim://"))
-
-
 def run_attrs(run: RunData) -> dict[str, Any]:
     """The Dataset attributes: identity, settings, device read-back and provenance."""
     spec = run.spec.model_dump(exclude={"capture"})
@@ -81,6 +78,7 @@ def run_attrs(run: RunData) -> dict[str, Any]:
                                                    "nominal_odr_hz")}
     bench = run.bench
     url = bench.resolved_url()
+    kind = bench_kind(url, str(run.identity.get("board", "") or ""))
     rb = run.readback
     a = run.attrs
     out: dict[str, Any] = {
@@ -97,7 +95,8 @@ def run_attrs(run: RunData) -> dict[str, Any]:
         "frames_decoded": run.decoder.get("frames"),
         "sync_losses": run.decoder.get("sync_losses"),
         "bench_name": bench.name, "bench_url": bench.port.url, "bench_resolved_url": url,
-        "simulated": _simulated(url),
+        "bench_kind": kind,
+        "simulated": int(kind in NOT_HARDWARE),
         **{f"idn_{k}": run.identity.get(k, "") for k in ("firmware", "version", "build",
                                                          "board", "devid")},
         "capture_start_utc": a.get("start_utc", ""), "capture_end_utc": a.get("end_utc", ""),
@@ -106,6 +105,8 @@ def run_attrs(run: RunData) -> dict[str, Any]:
         "campaign_path": run.campaign.get("path", ""),
         "campaign_sha256": run.campaign.get("sha256", ""),
         "benchctl_version": a.get("version_benchctl", ""),
+        "benchctl_commit": a.get("version_benchctl_commit", ""),
+        **{f"metadata_{k}": v for k, v in run.metadata.items()},
         "host": a.get("host", ""), "platform": a.get("platform", ""),
         "run_file": str(run.path),
     }
