@@ -127,6 +127,8 @@ class RunReport:
     campaign_name: str = ""
     campaign_text: str = ""
     versions: dict[str, str] = field(default_factory=dict)
+    #: the experiment's metadata stored in the run file (key -> text or number)
+    metadata: dict[str, Any] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -182,6 +184,43 @@ class MechanismVerdict:
         return f"comb mechanism: {self.verdict} ({'; '.join(self.reasons)})"
 
 
+@dataclass(frozen=True)
+class MismatchPoint:
+    """One run's k′/k of one quantity against its read/update ratio f_r/f_u (± 1σ).
+    ``as_sampled``/``referred``: the metric over the configured truth, each as (value, low,
+    high) of its interval (None: no value); ``label`` names the run (axis, read mode)."""
+
+    quantity: str
+    run_index: int
+    ratio: float
+    ratio_stderr: float | None
+    as_sampled: tuple[float, float | None, float | None] | None
+    referred: tuple[float, float | None, float | None] | None
+    label: str
+
+
+@dataclass(frozen=True)
+class MismatchCurve:
+    """The mismatch law's expected k′/k (per quantity) over ``ratio`` f_r/f_u, for the setup
+    ``label`` names (one ODR, its fit τ range and density band, burst reads)."""
+
+    label: str
+    ratio: np.ndarray
+    k_ratio: dict[str, np.ndarray]
+
+
+@dataclass
+class MismatchCampaign:
+    """The mismatch campaign's figure data (:mod:`benchctl.report.compute.mismatch.campaign`):
+    points per run and quantity, the law's curves, what the truth is (``truth``) and notes."""
+
+    quantities: tuple[str, ...]
+    points: list[MismatchPoint]
+    curves: list[MismatchCurve]
+    truth: str
+    notes: list[str] = field(default_factory=list)
+
+
 @dataclass
 class CampaignReport:
     """All runs of one results directory plus what the report needs to label them."""
@@ -195,6 +234,13 @@ class CampaignReport:
     campaign_path: str | None = None
     #: the run selection the report covers (``--only``/``-k``; None: every run)
     selection: dict[str, Any] | None = None
+    #: what a report with a selection, ``--set`` or ``--filter`` is a variant of (id, options,
+    #: text, of, parent_report: :func:`benchctl.report.service.variant_of`); None: the
+    #: campaign's default report
+    variant: dict[str, Any] | None = None
+    #: where the data came from: bench, firmware, capture times, software, hosts, metadata,
+    #: analysis settings' sources (:func:`benchctl.report.compute.provenance.provenance`)
+    provenance: dict[str, Any] = field(default_factory=dict)
     #: the campaign's ``expect:`` judged per matching run (:mod:`benchctl.report.compute.expect`)
     expectations: list[ExpectationResult] = field(default_factory=list)
     #: which mechanism makes the comb (:mod:`benchctl.report.compute.mechanism`; None: not judged)
@@ -207,6 +253,8 @@ class CampaignReport:
     #: the result cache's lookups (:meth:`benchctl.report.compute.cache.store.ResultCache.
     #: summary`; None: not used, ``--no-cache``); not part of the report files
     cache: dict[str, Any] | None = None
+    #: the read/update mismatch figure's data (None: the campaign does not span the ratio)
+    mismatch: MismatchCampaign | None = None
 
     @property
     def good_runs(self) -> list[RunReport]:
