@@ -75,7 +75,8 @@ def results(template: Path, tmp_path: Path) -> Path:
 def _report(d: Path, **kw: Any) -> tuple[bytes, bytes, dict[str, Any] | None]:
     report, _ = service.build_report(d, jobs=1, **kw)
     service.write_outputs(report)
-    return ((d / "report.json").read_bytes(), (d / "summary.csv").read_bytes(), report.cache)
+    out = service.default_out(report)  # a variant (--set, --filter, a selection): reports/<id>/
+    return ((out / "report.json").read_bytes(), (out / "summary.csv").read_bytes(), report.cache)
 
 
 def _entries(d: Path) -> list[Path]:
