@@ -89,9 +89,13 @@ def hold_places(
                 try:
                     rec = acquire_place(spec, reuse=reusable(b, previous), token=token,
                                         stop=stop)
-                except Interrupted:  # the acquisition may have gone through: undo it (briefly)
-                    with contextlib.suppress(UserError):
+                except Interrupted:  # the acquisition may have gone through: undo it (bounded)
+                    try:
                         release_place(spec, timeout_s=INTERRUPTED_RELEASE_S)
+                    except UserError as exc:
+                        report = on_release_problem or on_note
+                        if report is not None:
+                            report(_release_by_hand(b.name, spec, exc))
                     raise
             except UserError as exc:
                 raise type(exc)(f"bench '{b.name}': {exc}") from None
@@ -116,13 +120,17 @@ def hold_places(
                 release_place(spec)
             except UserError as exc:
                 if report is not None:
-                    addr = coordinator_address(spec.coordinator)
-                    report(f"bench '{name}': could not release labgrid place '{spec.place}' "
-                           f"({exc}); release it with: labgrid-client -x {addr} -p "
-                           f"{spec.place} release")
+                    report(_release_by_hand(name, spec, exc))
         for token, spec in own_tokens.items():
             with contextlib.suppress(UserError):
                 cancel_reservation(spec, token)
+
+
+def _release_by_hand(name: str, spec: LabgridPort, exc: Exception) -> str:
+    """The note for a place benchctl could not release: why, and the command that does."""
+    addr = coordinator_address(spec.coordinator)
+    return (f"bench '{name}': could not release labgrid place '{spec.place}' ({exc}); release "
+            f"it with: labgrid-client -x {addr} -p {spec.place} release")
 
 
 @contextlib.contextmanager

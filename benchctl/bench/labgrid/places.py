@@ -44,8 +44,10 @@ from benchctl.bench.labgrid.lab import (
 from benchctl.bench.locking import holder_of, lock_dir
 from benchctl.errors import BenchLocked, BenchUnavailable
 
-#: Longest wait for the coordinator when undoing an acquisition that a signal interrupted, s.
-INTERRUPTED_RELEASE_S = 0.5
+#: Longest wait for the coordinator when undoing an acquisition that a signal interrupted, s
+#: (a fresh client session: 0.5 s was too short on a loaded machine and leaked the place; a
+#: second signal still ends benchctl at once)
+INTERRUPTED_RELEASE_S = 10.0
 
 
 def parse_url(url: str) -> LabgridPort:
