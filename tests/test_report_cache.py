@@ -194,6 +194,11 @@ def test_no_cache_option_neither_reads_nor_writes(results: Path, analyses: list[
     assert "report: cache: 0 of 3 runs reused" in err
     code, _, err = run_cli(["report", str(results), "--jobs", "2", "--check"], capsys)
     assert code == 1 and len(analyses) == 4  # 1: the failed run fails the check
+    assert "report: cache: report current" in err  # its files re-used (test_report_current)
+    for p in (results / store.FOLDER).glob("report.*.npz"):
+        p.unlink()  # without the stored report: the report again, every run from the cache
+    code, _, err = run_cli(["report", str(results), "--jobs", "2", "--check"], capsys)
+    assert code == 1 and len(analyses) == 4
     assert "report: cache: 2 of 3 runs reused" in err
 
 

@@ -183,6 +183,14 @@ def find_latest(root: Path, campaign_name: str | None = None) -> Path | None:
     return stamps[-1] if stamps else None
 
 
+def campaign_copy_for(path: Path) -> Path | None:
+    """The ``campaign.yaml`` copy of a results directory, or of the run file ``path`` is in."""
+    for d in (path, path.parent, path.parent.parent):
+        if (d / CAMPAIGN_COPY).is_file():
+            return d / CAMPAIGN_COPY
+    return None
+
+
 def stamp_key(name: str) -> tuple[str, int, str]:
     """Sort key of a run directory name by its campaign stamp: ``<stamp>`` < ``<stamp>-1`` <
     ``<stamp>-2`` < … < ``<stamp>-10`` (a name that is not a stamp sorts before every stamp)."""

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -72,6 +72,19 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Analyse a campaign's runs from their raw data and write the report."""
         from benchctl.report.compute.options import make_selection, parse_filters, parse_sets
+
+        selection = make_selection(only, select)
+        extra = parse_filters(filters or [])
+        set_values = parse_sets(sets or [])
+        if not no_cache:
+            # the same report again, nothing changed: its files are re-used, not rewritten
+            # (decided without importing the analysis or the page: docs/report.md)
+            from benchctl.report.compute.cache.report_entry import find_current
+
+            stored = find_current(results_dir, out, set_values, extra, selection)
+            if stored is not None:
+                _print_stored(stored, check, open_page)
+                return
         from benchctl.report.compute.pool import check_interrupted, interrupt_on_signals
         from benchctl.report.progress import report_progress
         from benchctl.report.render.terminal import print_report
@@ -79,35 +92,55 @@ def register(app: typer.Typer) -> None:
             build_report,
             print_cache_line,
             print_check,
+            remember,
             write_outputs,
         )
 
         with interrupt_on_signals():  # SIGINT/SIGTERM: workers ended, no temp file left, 130
-            selection = make_selection(only, select)
-            extra = parse_filters(filters or [])
             with report_progress() as progress:
-                report, info = build_report(results_dir, jobs=jobs, sets=parse_sets(sets or []),
+                report, info = build_report(results_dir, jobs=jobs, sets=set_values,
                                             selection=selection, progress=progress,
                                             filters=extra, use_cache=not no_cache)
             check_interrupted()
-            print_cache_line(report.cache, sys.stderr)
             written = write_outputs(report, out)
+            remember(report, info, written)
+            print_cache_line(report.cache, sys.stderr)
         print_report(report, sys.stdout)
-        if report.selection:
-            from benchctl.report.tables import selection_text
-
-            print("selection: " + selection_text(report.selection, report.selection["runs"],
-                                                 report.selection["of"]))
-        for p in written:
-            print(f"wrote {p}")
-        page = next((p for p in written if p.name == "report.html"), None)
-        if page is not None:
-            url = page.resolve().as_uri()
-            print(f"report: {url}")
-            if open_page and not _open_in_browser(url):
-                print(f"--open: no web browser could be opened here; the page is {page.resolve()}",
-                      file=sys.stderr)
+        _print_after(report, written, "wrote", open_page)
         if check:
             failures = print_check(report, info, sys.stdout)
             # sys.exit, not typer.Exit: app(standalone_mode=False) returns Exit codes unused
             sys.exit(EXIT_RUNS_FAILED if failures else EXIT_OK)
+
+
+def _print_after(report: Any, paths: list[Path], verb: str, open_page: bool) -> None:
+    """The selection line, one ``<verb> PATH`` line per file, the page's URL (and --open)."""
+    if report.selection:
+        from benchctl.report.tables import selection_text
+
+        print("selection: " + selection_text(report.selection, report.selection["runs"],
+                                             report.selection["of"]))
+    for p in paths:
+        print(f"{verb} {p}")
+    page = next((p for p in paths if p.name == "report.html"), None)
+    if page is not None:
+        url = page.resolve().as_uri()
+        print(f"report: {url}")
+        if open_page and not _open_in_browser(url):
+            print(f"--open: no web browser could be opened here; the page is {page.resolve()}",
+                  file=sys.stderr)
+
+
+def _print_stored(stored: Any, check: bool, open_page: bool) -> None:
+    """A report that is current: what the report printed, from the stored report (the same
+    table, notes and ``--check`` verdict and exit code), ``kept`` instead of ``wrote``."""
+    from benchctl.report.render.terminal import print_report
+
+    report = stored.report
+    print(f"report: cache: report current, nothing changed since {report.generated_utc}: "
+          f"its files in {stored.folder} re-used (key {stored.key[:12]})", file=sys.stderr)
+    print_report(report, sys.stdout)
+    _print_after(report, stored.paths, "kept", open_page)
+    if check:
+        sys.stdout.write(stored.check_text)
+        sys.exit(EXIT_RUNS_FAILED if stored.check_failed else EXIT_OK)

@@ -255,6 +255,15 @@ class CampaignReport:
     cache: dict[str, Any] | None = None
     #: the read/update mismatch figure's data (None: the campaign does not span the ratio)
     mismatch: MismatchCampaign | None = None
+    #: SHA-256 of everything the report's files follow from (run files, campaign copy,
+    #: options, code: :func:`benchctl.report.compute.cache.report_entry.inputs_digest`);
+    #: None when a file could not be hashed
+    inputs_sha256: str | None = None
+    #: the report-level key written into report.json (``cache_key``: the inputs and the output
+    #: folder, :func:`benchctl.report.compute.cache.report_entry.report_key`) and the SHA-256
+    #: of the other files written with it (``files_sha256``), set when the files are written
+    cache_key: str | None = None
+    files_sha256: dict[str, str] = field(default_factory=dict)
 
     @property
     def good_runs(self) -> list[RunReport]:

@@ -11,17 +11,15 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any, TextIO
 
+from benchctl.acquire.outdir import campaign_copy_for
 from benchctl.acquire.runfile import RunData, read_run
 from benchctl.errors import ConfigError, OutputError
 from benchctl.report.compute import batch
 from benchctl.report.compute import expect as expect_mod
 from benchctl.report.compute import limits as limits_mod
+from benchctl.report.compute.cache import report_entry
 from benchctl.report.compute.cache.store import cache_for
-from benchctl.report.compute.campaign_info import (
-    CampaignInfo,
-    campaign_copy_for,
-    load_campaign_info,
-)
+from benchctl.report.compute.campaign_info import CampaignInfo, load_campaign_info
 from benchctl.report.compute.curves import write_curves
 from benchctl.report.compute.filters_campaign import campaign_filter_table
 from benchctl.report.compute.mechanism import mechanism_verdict
@@ -78,6 +76,9 @@ def build_report(results_dir: Path | None, *, jobs: int | None = None,
     paths = batch.discover_run_files(folder)
     if not paths:
         raise ConfigError(f"{folder}: no run files (*.h5) found")
+    copy = campaign_copy_for(folder)
+    # hashed before anything is read: a file changed meanwhile gives another key next time
+    inputs = report_entry.inputs_digest(folder, paths, copy, sets, filters, selection)
     readable: list[RunData] = []
     first_error: ConfigError | None = None
     total = len(paths)
@@ -107,7 +108,6 @@ def build_report(results_dir: Path | None, *, jobs: int | None = None,
                           f"the {total} runs")
     paths = chosen
     first = readable[0]
-    copy = campaign_copy_for(folder)
     info = load_campaign_info(copy, first.campaign_yaml, str(first.path))
     info.notes += campaign_copy_notes(copy, readable)
     settings = apply_overrides(info.settings, sets or {}, filters).model_dump(mode="json")
@@ -124,6 +124,7 @@ def build_report(results_dir: Path | None, *, jobs: int | None = None,
         campaign_path=info.source,
         notes=[*info.notes, *hoist_common_notes(runs)],
         cache=None if cache is None else cache.summary(),
+        inputs_sha256=inputs,
     )
     report.expectations = expect_mod.evaluate(runs, info.expectations)
     report.mechanism = mechanism_verdict(report.runs)
@@ -226,20 +227,52 @@ def write_outputs(report: CampaignReport, out: Path | None = None) -> list[Path]
     except OSError as exc:
         raise ConfigError(f"{folder}: cannot create output directory ({exc.strerror})") from None
     # the curves file first (atomic on its own), then html, json and csv rendered first and
-    # renamed together: those three are always of one report
+    # renamed together: those three are always of one report. report.json holds the
+    # report-level key and the SHA-256 of the other three (docs/report.md, *Result cache*)
+    report.cache_key = report_entry.report_key(report.inputs_sha256, out)
     try:
         curves_path = write_curves(folder / CURVES_H5, [
             (run_key(r), r.settings, r.curves) for r in report.runs if r.ok and r.curves],
             {"campaign": report.campaign_name, "generated_utc": report.generated_utc,
              "results_dir": report.results_dir})
-        return [curves_path, *write_files([
-            (folder / REPORT_HTML, html.render(report, folder)),
+        page = html.render(report, folder)
+        csv_text = writers.summary_csv_text(report)
+        report.files_sha256 = {CURVES_H5: report_entry.sha256_file(curves_path),
+                               REPORT_HTML: _sha256(page), SUMMARY_CSV: _sha256(csv_text)}
+        written = write_files([
+            (folder / REPORT_HTML, page),
             (folder / REPORT_JSON, writers.report_json_text(report)),
-            (folder / SUMMARY_CSV, writers.summary_csv_text(report)),
-        ])]
+            (folder / SUMMARY_CSV, csv_text),
+        ])
+        return [curves_path, *written]
     except OSError as exc:
         raise OutputError(f"{folder}: cannot write the report files "
                           f"({' '.join(str(exc).split())})") from None
+
+
+def _sha256(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def remember(report: CampaignReport, info: CampaignInfo, written: Sequence[Path]) -> None:
+    """Store the report just written (its key, folder, files' SHA-256, the report without its
+    plot data and the ``--check`` verdict) in the result cache, so that the same report again
+    re-uses the files (:func:`benchctl.report.compute.cache.report_entry.find_current`).
+    Nothing without a cache (``--no-cache``) or a key; a failure to store is said on the
+    cache summary (``write_error``) and never stops the report."""
+    if report.cache is None or report.cache_key is None or not written:
+        return
+    import io
+
+    buf = io.StringIO()
+    failed = bool(print_check(report, info, buf))
+    files = {**report.files_sha256,
+             REPORT_JSON: _sha256(writers.report_json_text(report))}
+    error = report_entry.save(Path(report.cache["folder"]), report_entry.StoredReport(
+        key=report.cache_key, folder=Path(written[0]).parent, files=files, report=report,
+        check_text=buf.getvalue(), check_failed=failed))
+    if error and not report.cache.get("write_error"):
+        report.cache["write_error"] = error
 
 
 def check_limits(report: CampaignReport, info: CampaignInfo) -> list[str]:

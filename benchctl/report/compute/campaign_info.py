@@ -13,7 +13,6 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from benchctl.acquire.outdir import CAMPAIGN_COPY
 from benchctl.analysis import AnalysisSettings
 from benchctl.campaign.models import Expectation, Limit
 from benchctl.campaign.validation import field_path, validate_model
@@ -44,14 +43,6 @@ class CampaignInfo:
     where: Any = None  # loc -> "file:line:col" (None when only text is known)
     #: remarks for the reader, e.g. that the campaign.yaml copy differs from the run files
     notes: list[str] = field(default_factory=list)
-
-
-def campaign_copy_for(path: Path) -> Path | None:
-    """The ``campaign.yaml`` copy of a results directory, or of the run file ``path`` is in."""
-    for d in (path, path.parent, path.parent.parent):
-        if (d / CAMPAIGN_COPY).is_file():
-            return d / CAMPAIGN_COPY
-    return None
 
 
 def load_campaign_info(copy: Path | None, fallback_text: str | None,

@@ -126,6 +126,10 @@ def report_to_json(report: CampaignReport) -> dict[str, Any]:
         "runs": [run_to_json(r) for r in report.runs],
         "expectations": [expectation_json(e) for e in report.expectations],
         "filters_campaign": report.filters_campaign,
+        # the report-level key and the SHA-256 of the files written with this one: a later
+        # report with the same key re-uses them (docs/report.md, *Result cache*)
+        "cache_key": report.cache_key,
+        "files_sha256": report.files_sha256,
     })
 
 

@@ -6,9 +6,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
+from benchctl.acquire.outdir import campaign_copy_for
 from benchctl.acquire.runfile import read_run
 from benchctl.report.compute import batch
-from benchctl.report.compute.campaign_info import campaign_copy_for, load_campaign_info
+from benchctl.report.compute.campaign_info import load_campaign_info
 from benchctl.report.compute.options import apply_overrides
 from benchctl.report.metrics import METRICS, stated_uncertainty
 from benchctl.report.model import RunReport

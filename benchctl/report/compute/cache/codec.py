@@ -16,11 +16,22 @@ from typing import Any
 import numpy as np
 
 from benchctl.report.compute.curves import Curve
-from benchctl.report.model import FitTerm, RunReport, Series, Uncertainty
+from benchctl.report.model import (
+    CampaignReport,
+    ExpectationResult,
+    FitTerm,
+    MechanismVerdict,
+    ModeEvidence,
+    RunReport,
+    Series,
+    Uncertainty,
+)
 
-#: the dataclasses an entry may contain, by the name stored in the tree
-DATACLASSES: dict[str, type] = {c.__name__: c for c in (RunReport, Series, Uncertainty,
-                                                        FitTerm, Curve)}
+#: the dataclasses an entry may contain, by the name stored in the tree (the campaign-level
+#: ones for the stored report of :mod:`benchctl.report.compute.cache.report_entry`)
+DATACLASSES: dict[str, type] = {c.__name__: c for c in (
+    RunReport, Series, Uncertainty, FitTerm, Curve, CampaignReport, ExpectationResult,
+    MechanismVerdict, ModeEvidence)}
 _TAGS = ("__a__", "__t__", "__m__", "__d__")
 
 
@@ -61,8 +72,9 @@ class _Encoder:
         raise CodecError(f"a {name} cannot be cached")
 
 
-def encode(report: RunReport) -> tuple[Any, dict[str, np.ndarray]]:
-    """(JSON-ready tree, arrays by name) of ``report``; CodecError for what it cannot store."""
+def encode(report: Any) -> tuple[Any, dict[str, np.ndarray]]:
+    """(JSON-ready tree, arrays by name) of ``report`` (a RunReport, or a CampaignReport);
+    CodecError for what it cannot store."""
     enc = _Encoder()
     tree = enc.value(report)
     return tree, enc.arrays
@@ -96,12 +108,13 @@ def _hashable(k: Any) -> Any:
     return k
 
 
-def decode(tree: Any, arrays: dict[str, np.ndarray]) -> RunReport:
-    """The RunReport of an :func:`encode` result; CodecError when it is not one."""
+def decode(tree: Any, arrays: dict[str, np.ndarray], cls: type = RunReport) -> Any:
+    """The ``cls`` (a RunReport by default) of an :func:`encode` result; CodecError when it
+    is not one."""
     try:
         report = _decode(tree, arrays)
     except (KeyError, TypeError, AttributeError) as exc:
         raise CodecError(f"not a cache entry ({type(exc).__name__}: {exc})") from None
-    if not isinstance(report, RunReport):
-        raise CodecError("a cache entry holds no run report")
+    if not isinstance(report, cls):
+        raise CodecError(f"a cache entry holds no {cls.__name__}")
     return report
