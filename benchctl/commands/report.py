@@ -77,6 +77,9 @@ def register(app: typer.Typer) -> None:
         extra = parse_filters(filters or [])
         set_values = parse_sets(sets or [])
         if not no_cache:
+            from benchctl.report.compute.batch import check_jobs
+
+            check_jobs(jobs)  # an invalid option is an error also when nothing is recomputed
             # the same report again, nothing changed: its files are re-used, not rewritten
             # (decided without importing the analysis or the page: docs/report.md)
             from benchctl.report.compute.cache.report_entry import find_current

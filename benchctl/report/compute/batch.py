@@ -170,6 +170,14 @@ def default_jobs() -> int:
     return os.cpu_count() or 1
 
 
+def check_jobs(jobs: int | None) -> int:
+    """``--jobs`` (None: :func:`default_jobs`); ConfigError (exit 2) when below 1."""
+    jobs = default_jobs() if jobs is None else jobs
+    if jobs < 1:
+        raise ConfigError(f"--jobs: {jobs} is not allowed (allowed: 1 or more)")
+    return jobs
+
+
 def analyse_files(paths: Sequence[Path], jobs: int | None = None,
                   settings_override: dict[str, Any] | None = None,
                   progress: Callable[[int, int], None] | None = None,
@@ -183,9 +191,7 @@ def analyse_files(paths: Sequence[Path], jobs: int | None = None,
     analysed completely is stored in it as soon as it is done.
     ``progress(done, total)``, when given, is called with 0 first and after each finished run
     (in this process, in completion order)."""
-    jobs = default_jobs() if jobs is None else jobs
-    if jobs < 1:
-        raise ConfigError(f"--jobs: {jobs} is not allowed (allowed: 1 or more)")
+    jobs = check_jobs(jobs)
     total = len(paths)
     if progress is not None:
         progress(0, total)
