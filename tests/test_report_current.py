@@ -194,6 +194,10 @@ def test_other_options_or_no_cache_take_the_full_path(
     assert CURRENT in err
     _, _, err = _report(capsys, results, "--no-cache")
     assert CURRENT not in err
+    # a variant report again is current in its own folder, and says its selection again
+    code, out, err = _report(capsys, results, "--only", "0")
+    assert CURRENT in err and code == 0 and "selection: --only 0" in out
+    assert f"kept {results / 'reports'}" in out
 
 
 def test_the_stored_report_prints_the_same_tables_on_a_terminal(results: Path) -> None:
