@@ -71,8 +71,8 @@ def test_report_html_renders_without_errors(tmp_path: Path) -> None:
     assert res.errors == []
     dom = res.dom
     # the browser parsed every inline SVG as SVG (with its drawn paths) and every table
-    assert dom.count("<svg") == page.read_text("utf-8").count("<svg") == 12
-    assert len(re.findall(r"<svg[^>]*>.*?<path", dom, flags=re.S)) == 12
+    assert dom.count("<svg") == page.read_text("utf-8").count("<svg") == 13
+    assert len(re.findall(r"<svg[^>]*>.*?<path", dom, flags=re.S)) == 13
     assert '<table class="summary">' in dom and '<table class="failures">' in dom
     assert dom.count('<table class="metrics">') == len(report.good_runs)
     for r in report.runs:

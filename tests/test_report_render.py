@@ -13,13 +13,13 @@ import pytest
 
 from benchctl.bench import timing
 from benchctl.bench.config import Profile
+from benchctl.report.compute.figures import campaign_figures, comb_sweep
 from benchctl.report.metrics import METRICS
 from benchctl.report.model import CampaignReport, FitTerm, RunReport, Series
 from benchctl.report.reduce import reduce_mean_power
 from benchctl.report.render import terminal, writers
 from benchctl.report.render.html import page as html
 from benchctl.report.render.plots import run as plots
-from benchctl.report.render.plots import sweep
 from benchctl.report.tables import fmt, summary_table
 
 
@@ -64,9 +64,10 @@ def synthetic_report(n: int = 3, with_failure: bool = True) -> CampaignReport:
     if with_failure:
         runs.append(synthetic_run(n, 115200, status="failed",
                                   error="device did not answer <PING> after 3 tries"))
-    return CampaignReport(results_dir="/r", campaign_name="baud_sweep & <test>", runs=runs,
-                          analysis_settings={"psd_nperseg": 65536}, versions={"benchctl": "0.1.0"},
-                          generated_utc="2026-12-13T16:00:00Z")
+    return campaign_figures(CampaignReport(
+        results_dir="/r", campaign_name="baud_sweep & <test>", runs=runs,
+        analysis_settings={"psd_nperseg": 65536}, versions={"benchctl": "0.1.0"},
+        generated_utc="2026-12-13T16:00:00Z"))
 
 
 def test_html_is_self_contained_and_has_every_part(tmp_path: Path) -> None:
@@ -77,7 +78,7 @@ def test_html_is_self_contained_and_has_every_part(tmp_path: Path) -> None:
     assert not re.search(r"""(src|href)\s*=\s*["']?(https?:|//)""", page)
     assert "@import" not in page
     assert re.findall(r"url\((?!#)", page) == []  # only references to ids inside the page
-    # per run: three plots; campaign: rate vs ODR, beat curve, noise vs the swept baud
+    # per run: three plots; campaign: rate vs ODR, beat curve, waterfall, noise vs the baud
     for r in report.good_runs:
         section = page.split(f'id="run-{r.run_id}"')[1].split("</section>")[0]
         for kind in ("excerpt", "psd", "adev"):
@@ -88,7 +89,8 @@ def test_html_is_self_contained_and_has_every_part(tmp_path: Path) -> None:
     assert "device did not answer &lt;PING&gt; after 3 tries" in page
     assert "baud_sweep &amp; &lt;test&gt;" in page
     assert "noise_density [µg/√Hz]" in page
-    assert page.count("<svg") == 3 * 3 + 3  # runs x 3 + rate, beat, noise
+    assert 'data-plot="waterfall"' in page  # 3 runs with an ASD
+    assert page.count("<svg") == 3 * 3 + 4  # runs x 3 + rate, beat, waterfall, noise
     ids = re.findall(r'\bid="([^"]+)"', page)
     assert len(ids) == len(set(ids)), "element ids must be unique across inline SVGs"
 
@@ -163,24 +165,27 @@ def test_reduce_for_plot_preserves_level_of_a_flat_spectrum() -> None:
 
 def test_beat_curve_follows_timing_predict() -> None:
     prof = Profile()
-    cx, cy, cz = sweep._beat_curve(prof, 3200.0, 2.25e6, "pair", "tc", "paper", 100000, 108000)
+    key = (3200.0, 2.25e6, "pair", "tc", "paper")
+    c = comb_sweep._curve("g", prof, key, 100000, 108000)
+    cx, cy = c.baud, c.beat_hz
     assert np.all(np.diff(cx) >= 0)
     i = len(cx) // 2
     brr = round(72e6 / cx[i])
     p = timing.predict(prof, 3200.0, 72e6 / brr, 2.25e6, "pair")
     assert cy[i] == pytest.approx(p.beat_hz, rel=1e-9)
-    assert cz[i] == pytest.approx(p.beat_hz, rel=1e-9)  # skip regime: comb spacing = beat
+    assert c.comb_spacing_hz is None  # skip regime: comb spacing = beat, not drawn twice
     # checked frames (5 bytes): the curve follows the format's own frame rate
-    _, cyc, _ = sweep._beat_curve(prof, 3200.0, 2.25e6, "pair", "tc", "checked", 100000, 108000)
+    cyc = comb_sweep._curve("g", prof, (*key[:4], "checked"), 100000, 108000).beat_hz
     pc = timing.predict(prof, 3200.0, 72e6 / brr, 2.25e6, "pair", "tc", "checked")
     assert cyc[i] == pytest.approx(pc.beat_hz, rel=1e-9) and cyc[i] != pytest.approx(cy[i])
     # oversampled (ODR 400 @ 115200; this profile's clock is nominal): beat = f_u = 400 Hz,
     # the read-synchronous comb spacing |f_r - n f_u| = |3459.46 - 9 x 400| = 140.5 Hz
-    ox, ob, oz = sweep._beat_curve(prof, 400.0, 2.25e6, "burst", "tc", "paper", 115190, 115210)
+    o = comb_sweep._curve("g", prof, (400.0, 2.25e6, "burst", "tc", "paper"), 115190, 115210)
     po = timing.predict(prof, 400.0, 115200, 2.25e6, "burst")
-    j = int(np.argmin(np.abs(ox - po.achieved_baud)))
-    assert ob[j] == pytest.approx(400.0, rel=1e-9)
-    assert oz[j] == pytest.approx(abs(po.frame_rate_hz - 9 * 400.0), rel=1e-9)
+    j = int(np.argmin(np.abs(o.baud - po.achieved_baud)))
+    assert o.beat_hz[j] == pytest.approx(400.0, rel=1e-9)
+    assert o.comb_spacing_hz is not None
+    assert o.comb_spacing_hz[j] == pytest.approx(abs(po.frame_rate_hz - 9 * 400.0), rel=1e-9)
 
 
 def test_summary_table_and_fmt() -> None:

@@ -255,6 +255,10 @@ class CampaignReport:
     cache: dict[str, Any] | None = None
     #: the read/update mismatch figure's data (None: the campaign does not span the ratio)
     mismatch: MismatchCampaign | None = None
+    #: the waterfall's data (None: fewer than 3 analysed runs with an ASD)
+    waterfall: Waterfall | None = None
+    #: comb spacing vs achieved baud and its measured/predicted ratios (None: not a baud sweep)
+    comb_sweep: CombSweep | None = None
 
     @property
     def good_runs(self) -> list[RunReport]:
@@ -263,3 +267,67 @@ class CampaignReport:
     @property
     def bad_runs(self) -> list[RunReport]:
         return [r for r in self.runs if not r.ok]
+
+
+@dataclass(frozen=True)
+class WaterfallRow:
+    """One run's row of the waterfall: its ASD (µg/√Hz) on the figure's frequency bins (NaN:
+    no data there), the swept ``value`` it is sorted by, and the predicted comb teeth (Hz,
+    multiples of ``spacing_hz``, the run's ``spacing_metric``; empty when not drawn)."""
+
+    run_index: int
+    value: Any
+    asd_ug_rthz: np.ndarray
+    spacing_hz: float | None
+    spacing_metric: str | None
+    teeth_hz: np.ndarray
+
+
+@dataclass
+class Waterfall:
+    """The campaign waterfall (:mod:`benchctl.report.compute.figures.waterfall`): rows sorted
+    by the swept setting ``param`` (None: by run index), ASD bins edged by ``f_edges_hz``."""
+
+    param: str | None
+    f_edges_hz: np.ndarray
+    rows: list[WaterfallRow]
+    notes: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class CombPoint:
+    """One run in the comb-spacing figure: measured spacing (Hz, ``measured_metric``) at its
+    achieved baud (bit/s) with its 1σ (below, above); ``ratio`` = measured / ``predicted``
+    (the run's ``predicted_metric``) with its 1σ (None: no ratio)."""
+
+    run_index: int
+    group: str
+    baud: float
+    measured: float
+    measured_metric: str
+    measured_err: tuple[float, float]
+    predicted: float | None
+    predicted_metric: str | None
+    ratio: float | None
+    ratio_err: float | None
+
+
+@dataclass(frozen=True)
+class CombCurve:
+    """The bench profile's prediction for one setup (``group``) over achieved baud (bit/s):
+    the beat (Hz) and, where it differs, the read-synchronous comb spacing (Hz)."""
+
+    group: str
+    baud: np.ndarray
+    beat_hz: np.ndarray
+    comb_spacing_hz: np.ndarray | None
+
+
+@dataclass
+class CombSweep:
+    """Comb spacing vs achieved baud with the measured/predicted ratio per run
+    (:mod:`benchctl.report.compute.figures.comb_sweep`)."""
+
+    points: list[CombPoint]
+    curves: list[CombCurve]
+    notes: list[str] = field(default_factory=list)

@@ -37,3 +37,18 @@ def reduce_mean_power(
     mean_f = np.add.reduceat(f, starts) / counts
     mean_p = np.add.reduceat(a * a, starts) / counts
     return mean_f, np.sqrt(mean_p)
+
+
+def mean_power_on_edges(f_hz: np.ndarray, asd: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """√(mean of ASD²) of the points of ``f_hz`` in each bin ``edges[i] ≤ f < edges[i+1]``
+    (the ASD unit), NaN for a bin holding no point: several spectra on one frequency grid."""
+    f = np.asarray(f_hz, dtype=float)
+    a = np.asarray(asd, dtype=float)
+    ok = np.isfinite(f) & np.isfinite(a)
+    f, a = f[ok], a[ok]
+    which = np.searchsorted(edges, f, side="right") - 1
+    inside = (which >= 0) & (which < edges.size - 1)
+    n = np.bincount(which[inside], minlength=edges.size - 1).astype(float)
+    p = np.bincount(which[inside], weights=a[inside] ** 2, minlength=edges.size - 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0, np.sqrt(p / np.maximum(n, 1)), np.nan)

@@ -23,6 +23,7 @@ from benchctl.report.compute.campaign_info import (
     load_campaign_info,
 )
 from benchctl.report.compute.curves import write_curves
+from benchctl.report.compute.figures import campaign_figures
 from benchctl.report.compute.filters_campaign import campaign_filter_table
 from benchctl.report.compute.mechanism import mechanism_verdict
 from benchctl.report.compute.mismatch.campaign import mismatch_campaign
@@ -129,6 +130,7 @@ def build_report(results_dir: Path | None, *, jobs: int | None = None,
     report.mechanism = mechanism_verdict(report.runs)
     report.filters_campaign = campaign_filter_table(report.good_runs)
     report.mismatch = mismatch_campaign(report.good_runs, settings)
+    campaign_figures(report)
     if selection is not None and selection.active:
         report.selection = {**(selection.to_json() or {}), "runs": len(runs), "of": total}
     report.variant = variant_of(folder, selection, sets or {}, filters, settings)

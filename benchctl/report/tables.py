@@ -340,3 +340,21 @@ def settings_table(report: CampaignReport) -> Table:
         rows.append({"setting": key, "value": text, "from": source.get(key, "")})
     return Table([Column("setting", "setting"), Column("value", "value"),
                   Column("from", "from")], rows)
+
+
+def swept_parameters(runs: list[RunReport]) -> list[str]:
+    """Run settings that take more than one value across the runs (excluding repeat)."""
+    keys: dict[str, set[Any]] = {}
+    for r in runs:
+        for k, v in r.settings.items():
+            if k not in ("repeat", "capture") and isinstance(v, int | float | str):
+                keys.setdefault(k, set()).add(v)
+    return [k for k in ("odr_hz", "usart_baud", "spi_hz", "axis", "read_mode", "pacing",
+                        "range_g", "full_res") if len(keys.get(k, ())) > 1]
+
+
+def sweep_param(runs: list[RunReport]) -> str | None:
+    """The setting campaign figures key runs to: ``usart_baud`` when swept, else the first
+    swept setting (None: nothing is swept)."""
+    swept = swept_parameters(runs)
+    return "usart_baud" if "usart_baud" in swept else (swept[0] if swept else None)

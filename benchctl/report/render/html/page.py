@@ -21,6 +21,7 @@ from benchctl.report.render.html.provenance import banner_html, provenance_html,
 from benchctl.report.render.plots import campaign as plots_campaign
 from benchctl.report.render.plots import mismatch as plots_mismatch
 from benchctl.report.render.plots import sweep
+from benchctl.report.render.plots import waterfall as plots_waterfall
 from benchctl.report.tables import (
     LEGEND,
     Measured,
@@ -145,17 +146,25 @@ def notes_html(report: CampaignReport) -> str:
 
 
 def campaign_section(report: CampaignReport) -> str:
-    """Campaign-level plots: rate vs ODR, peak interval vs baud, noise vs swept parameters."""
+    """Campaign-level plots: rate vs ODR, comb spacing vs baud with its residual panel, the
+    waterfall, the ADEV and ASD overlays, noise vs swept parameters, the mismatch figure."""
     good = report.good_runs
     figs = [
         _figure(sweep.rate_vs_odr_svg(good), "effective update rate vs configured ODR", "rate"),
-        _figure(sweep.peaks_vs_baud_svg(good), "peak interval vs achieved baud", "beat"),
+        _figure(sweep.peaks_vs_baud_svg(report.comb_sweep),
+                "comb spacing vs achieved baud; below: measured / predicted per run (log axes)",
+                "beat"),
     ]
+    if report.comb_sweep is not None and report.comb_sweep.notes and figs[-1]:
+        figs.append('<ul class="comb-notes meta">'
+                    + "".join(f"<li>{_e(n)}</li>" for n in report.comb_sweep.notes) + "</ul>")
+    figs.append(waterfall_html(report))
     params = sweep.swept_parameters(good)
     figs.append(_figure(plots_campaign.overlay_adev_svg(good, params),
-                        "Allan deviation of every run", "overlay-adev"))
+                        "Allan deviation of every run with its confidence interval (band); "
+                        "colour: the swept setting (colour bar)", "overlay-adev"))
     figs.append(_figure(plots_campaign.overlay_asd_svg(good, params),
-                        "ASD of every run", "overlay-asd"))
+                        "ASD of every run; colour: the swept setting (colour bar)", "overlay-asd"))
     for p in params:
         figs.append(_figure(plots_campaign.noise_vs_param_svg(good, p, unit_of),
                             f"noise terms vs {p}", f"noise-{p}"))
@@ -168,6 +177,19 @@ def campaign_section(report: CampaignReport) -> str:
     filters = campaign_filters_html(report.filters_campaign)
     return (f"<h2>Campaign</h2>\n{notes_html(report)}{line}\n{expectations_html(report)}"
             f"{filters}{body}")
+
+
+def waterfall_html(report: CampaignReport) -> str:
+    """The waterfall of the runs' ASDs with its notes ("" with fewer than 3 runs with an ASD)."""
+    data = report.waterfall
+    svg = plots_waterfall.waterfall_svg(data)
+    if data is None or not svg:
+        return ""
+    notes = "".join(f"<li>{_e(n)}</li>" for n in data.notes)
+    return (_figure(svg, "ASD of every run (colour, dB re 1 µg/√Hz) against "
+                    f"{data.param or 'run index'} and frequency, with each run's predicted "
+                    "comb teeth (▽)", "waterfall")
+            + f'<ul class="waterfall-notes meta">{notes}</ul>')
 
 
 def mismatch_html(report: CampaignReport) -> str:

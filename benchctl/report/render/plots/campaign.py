@@ -9,15 +9,26 @@ from __future__ import annotations
 
 from collections import defaultdict
 from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from matplotlib import colormaps
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import Normalize
 
 from benchctl.report.model import RunReport
 from benchctl.report.render.plots.run import _curve, _figure, error_of, reduce_for_plot, to_svg
+from benchctl.report.tables import sweep_param
 
 #: units of the sweep axes, for axis labels ("setting" for categorical ones)
 PARAM_UNITS = {"odr_hz": "Hz", "usart_baud": "bit/s", "spi_hz": "Hz", "range_g": "g"}
 NOISE_METRICS = ("noise_density", "velocity_random_walk", "bias_instability", "adev_min",
                  "acceleration_random_walk")
 MAX_OVERLAY_RUNS = 40
+#: width (inches) of a campaign figure: the page's (1200 px at 96 px/in ≈ 12.5 in, less margins)
+PAGE_WIDTH = 11.5
+#: the colour map keyed to a swept setting (perceptually uniform: no colour repeats)
+CMAP = "viridis"
 
 
 def param_label(param: str) -> str:
@@ -31,32 +42,92 @@ def run_label(run: RunReport, params: Sequence[str]) -> str:
     return f"#{run.index} " + (", ".join(bits) if bits else run.run_id)
 
 
+def run_colours(runs: Sequence[RunReport], param: str | None
+                ) -> tuple[list[tuple[float, ...]], Any]:
+    """A colour per run keyed to its value of ``param`` (a numeric setting: on a linear
+    scale of its values; a categorical one or None: its rank), and the ScalarMappable of the
+    colour bar (its ticks: the values)."""
+    values = [r.settings.get(param) if param else r.index for r in runs]
+    numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+    levels = sorted(set(values), key=(float if numeric else str))  # type: ignore[arg-type]
+    keys = [float(v) for v in values] if numeric else [float(levels.index(v)) for v in values]
+    lo, hi = (min(keys), max(keys)) if keys else (0.0, 1.0)
+    norm = Normalize(lo, hi if hi > lo else lo + 1.0)
+    cmap = colormaps[CMAP]
+    mappable = ScalarMappable(norm=norm, cmap=cmap)
+    mappable.set_array([])
+    mappable.levels = levels if not numeric else None  # type: ignore[attr-defined]
+    return [cmap(norm(k)) for k in keys], mappable
+
+
+def colour_bar(fig: Any, mappable: Any, param: str | None, rect: tuple[float, ...]) -> None:
+    """A colour bar of ``mappable`` in ``rect`` (figure fraction), labelled with the setting
+    and its unit; a categorical setting's ticks are its values."""
+    bar = fig.colorbar(mappable, cax=fig.add_axes(rect))
+    levels = getattr(mappable, "levels", None)
+    if levels is not None:
+        bar.set_ticks(range(len(levels)), labels=[str(v) for v in levels])
+    bar.set_label(param_label(param) if param else "run index [1]")
+
+
+def _linestyles(runs: Sequence[RunReport], param: str | None, params: Sequence[str]
+                ) -> tuple[list[str], dict[str, str]]:
+    """A line style per run for the swept settings other than ``param`` (one style per
+    combination, at most 4 distinct), and the legend text of each style."""
+    others = [p for p in params if p != param]
+    combos = [", ".join(f"{p}={r.settings.get(p)}" for p in others) for r in runs]
+    order = sorted(set(combos))
+    styles = ("-", "--", ":", "-.")
+    per_run = [styles[order.index(c) % len(styles)] for c in combos]
+    legend = {} if len(order) < 2 else {c: styles[i % len(styles)] for i, c in enumerate(order)}
+    return per_run, legend
+
+
 def _overlay(runs: Sequence[RunReport], params: Sequence[str], kind: str) -> str | None:
     good = [r for r in runs if r.ok and kind in r.curves][:MAX_OVERLAY_RUNS]
     if len(good) < 2:
         return None
-    with _figure(f"overlay-{kind}", height=3.6) as fig:
+    param = sweep_param(list(good))
+    colours, mappable = run_colours(good, param)
+    styles, style_legend = _linestyles(good, param, params)
+    with _figure(f"overlay-{kind}", width=PAGE_WIDTH, height=4.2) as fig:
         ax = fig.add_subplot()
-        for i, r in enumerate(good):
+        for r, colour, style in zip(good, colours, styles, strict=True):
             if kind == "adev":
-                tau, dev = _curve(r, "adev", "tau_s", "adev_g") or (None, None)
-                ax.loglog(tau, dev * 1e6, "-", lw=0.8, color=f"C{i % 10}",
-                          label=run_label(r, params))
+                cols = _curve(r, "adev", "tau_s", "adev_g", "ci_low_g", "ci_high_g")
+                if cols is None:
+                    continue
+                tau, dev, lo, hi = cols
+                ok = np.isfinite(dev) & (dev > 0)
+                band = ok & np.isfinite(lo) & np.isfinite(hi) & (lo > 0)
+                if np.any(band):
+                    ax.fill_between(tau[band], lo[band] * 1e6, hi[band] * 1e6, color=colour,
+                                    alpha=0.18, lw=0)
+                ax.loglog(tau[ok], dev[ok] * 1e6, style, lw=0.9, color=colour)
             else:
                 f, a = _curve(r, "psd", "f_hz", "asd_ug_rthz") or (None, None)
                 keep = f > 0
                 fx, ay = reduce_for_plot(f[keep], a[keep], 400)
-                ax.loglog(fx, ay, "-", lw=0.6, color=f"C{i % 10}", label=run_label(r, params))
+                ax.loglog(fx, ay, style, lw=0.6, color=colour)
+        what = f"colour: its {param or 'run index'}"
         if kind == "adev":
+            ax.plot([], [], "-", color="0.3", lw=0.9, label=f"a run's Allan deviation ({what})")
+            ax.fill_between([], [], [], color="0.3", alpha=0.18, lw=0,
+                            label="its confidence interval (band)")
             ax.set_xlabel("τ [s]")
             ax.set_ylabel("σ(τ) [µg]")
-            ax.set_title(f"Allan deviation of {len(good)} runs")
+            ax.set_title(f"Allan deviation of {len(good)} runs with confidence intervals")
         else:
+            ax.plot([], [], "-", color="0.3", lw=0.6, label=f"a run's ASD ({what})")
             ax.set_xlabel("frequency [Hz]")
             ax.set_ylabel("ASD [µg/√Hz]")
             ax.set_title(f"amplitude spectral density of {len(good)} runs (mean-power log bins)")
-        ax.legend(loc="best", fontsize=5, ncol=2 if len(good) > 8 else 1)
-        return to_svg(fig, fig.get_label())
+        for text, style in style_legend.items():
+            ax.plot([], [], style, color="0.3", lw=0.9, label=text)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.12, 1.0), fontsize=7, frameon=False)
+        colour_bar(fig, mappable, param, (0.705, 0.13, 0.013, 0.77))
+        return to_svg(fig, fig.get_label(),
+                      adjust={"left": 0.07, "right": 0.69, "bottom": 0.13, "top": 0.9})
 
 
 def overlay_adev_svg(runs: Sequence[RunReport], params: Sequence[str]) -> str | None:

@@ -51,15 +51,20 @@ def _figure(name: str, width: float = 6.4, height: float = 3.0) -> Iterator[Figu
 _ID_RE = re.compile(r'(\bid="|url\(#|href="#)([^")]+)')
 
 
-def to_svg(fig: Figure, prefix: str) -> str:
+#: the subplot margins of a figure whose legend is inside its axes
+DEFAULT_ADJUST = {"left": 0.11, "right": 0.98, "bottom": 0.15, "top": 0.9}
+
+
+def to_svg(fig: Figure, prefix: str, adjust: dict[str, float] | None = None) -> str:
     """The figure as an ``<svg>`` element (XML prolog and DOCTYPE stripped).
 
     Every element id (and each reference to one) gets ``prefix``, so several inline SVGs in
     one page never share an id. ``data-axes`` holds, per axes, its labels, title and legend
-    entries as JSON (the glyphs are paths).
+    entries as JSON (the glyphs are paths), ``data-colorbars`` the label of each colour bar.
+    ``adjust``: the subplot margins (default :data:`DEFAULT_ADJUST`; fixed: no extra draw).
     """
     buf = io.StringIO()
-    fig.subplots_adjust(left=0.11, right=0.98, bottom=0.15, top=0.9)  # fixed: no extra draw
+    fig.subplots_adjust(**(adjust or DEFAULT_ADJUST))
     fig.savefig(buf, format="svg", metadata={"Date": None})
     text = buf.getvalue()
     text = text[text.index("<svg"):]
@@ -67,13 +72,20 @@ def to_svg(fig: Figure, prefix: str) -> str:
     text = _ID_RE.sub(lambda m: f"{m.group(1)}{tag}-{m.group(2)}", text)
     # glyphs are paths: keep the axis labels and legend entries readable for tests and
     # screen readers
+    bars = [a for a in fig.get_axes() if hasattr(a, "_colorbar")]
     axes = [{"x": a.get_xlabel(), "y": a.get_ylabel(), "title": a.get_title(),
              "legend": [t.get_text() for t in a.get_legend().get_texts()]
              if a.get_legend() is not None else []}
-            for a in fig.get_axes()]
+            for a in fig.get_axes() if a not in bars]
+    for leg in fig.legends:  # a figure legend (outside the axes) belongs to the first axes
+        if axes:
+            axes[0]["legend"] += [t.get_text() for t in leg.get_texts()]
     attr = html.escape(json.dumps(axes, ensure_ascii=False), quote=True)
+    cbars = html.escape(json.dumps([b.get_ylabel() or b.get_xlabel() for b in bars],
+                                   ensure_ascii=False), quote=True)
     label = html.escape("; ".join(f"{a['title']}: {a['y']} vs {a['x']}" for a in axes), quote=True)
-    return text.replace("<svg", f'<svg data-axes="{attr}" role="img" aria-label="{label}"', 1)
+    return text.replace("<svg", f'<svg data-axes="{attr}" data-colorbars="{cbars}" role="img" '
+                        f'aria-label="{label}"', 1)
 
 
 def reduce_for_plot(x: np.ndarray, y: np.ndarray, n: int = MAX_PLOT_POINTS,

@@ -1,21 +1,22 @@
 """Campaign figures over a sweep: update rate vs configured ODR, comb spacing vs achieved USART
-baud with the predicted-beat curve (:func:`benchctl.bench.timing.predict` over a fine baud
-grid). Each measured point with its error bar (1σ, or the bound of the paper's formula).
+baud with the predicted-beat curve and the measured/predicted residual panel (its data from
+:mod:`benchctl.report.compute.figures.comb_sweep`). Each measured point with its error bar
+(1σ, or the bound of the paper's formula).
 """
 
 from __future__ import annotations
 
-from collections import defaultdict
-from typing import Any
-
 import numpy as np
+from matplotlib.ticker import NullFormatter
 
 from benchctl.bench import timing
 from benchctl.bench.config import BenchConfig, Profile
-from benchctl.report.model import RunReport
+from benchctl.report.model import CombSweep, RunReport
+from benchctl.report.render.plots.campaign import PAGE_WIDTH
 from benchctl.report.render.plots.run import _figure, error_of, to_svg
+from benchctl.report.tables import swept_parameters  # noqa: F401  (the page's name for it)
 
-BEAT_GRID_POINTS = 600
+RATIO_TICKS = (0.1, 0.2, 0.25, 0.5, 1.0, 2.0, 4.0, 5.0, 10.0)
 
 
 def _profile(run: RunReport) -> Profile:
@@ -66,76 +67,61 @@ def rate_vs_odr_svg(runs: list[RunReport]) -> str | None:
         return to_svg(fig, fig.get_label())
 
 
-def _beat_curve(profile: Profile, odr: float, spi: float, read_mode: Any, pacing: Any,
-                frame_format: Any, lo: float, hi: float
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(achieved baud, predicted beat Hz, predicted read-synchronous comb spacing Hz) over a
-    fine requested-baud grid; the comb spacing differs from the beat where reads oversample
-    (:mod:`benchctl.analysis.comb.expect`)."""
-    xs, ys, zs = [], [], []
-    for b in np.linspace(lo, hi, BEAT_GRID_POINTS):
-        try:
-            p = timing.predict(profile, odr, float(b), spi, read_mode, pacing, frame_format)
-        except ValueError:
-            continue
-        xs.append(p.achieved_baud)
-        ys.append(p.beat_hz)
-        zs.append(p.comb_spacing_hz)
-    order = np.argsort(xs)
-    return np.asarray(xs)[order], np.asarray(ys)[order], np.asarray(zs)[order]
-
-
-def peaks_vs_baud_svg(runs: list[RunReport]) -> str | None:
-    """Detected peak spacing vs achieved baud, with the predicted beat curve per ODR group."""
-    groups: dict[tuple[Any, ...], list[RunReport]] = defaultdict(list)
-    for r in runs:
-        s = r.settings
-        if "usart_baud" in s and "odr_hz" in s:
-            key = (s["odr_hz"], s.get("spi_hz", 2.25e6), s.get("read_mode", "pair"),
-                   s.get("pacing", "tc"), s.get("frame_format", "paper"))
-            groups[key].append(r)
-    bauds_all = {r.settings["usart_baud"] for r in runs if "usart_baud" in r.settings}
-    if not groups or len(bauds_all) < 2:
+def peaks_vs_baud_svg(data: CombSweep | None) -> str | None:
+    """Two panels sharing the achieved-baud axis. Top (log y): each run's measured comb
+    spacing (its PSD comb, else the torn-event beat; ±1σ) with the profile's predicted beat
+    per setup and, where reads oversample and it differs, the predicted read-synchronous comb
+    spacing (dotted). Bottom (log y): measured / predicted per run (±1σ), 1 drawn, ×2 and ×½
+    marked, so a comb at a multiple of the prediction stands out. Data from
+    :class:`benchctl.report.model.CombSweep`; nothing is computed here."""
+    if data is None or not data.points:
         return None
-    with _figure("peaks-vs-baud", height=3.4) as fig:
-        ax = fig.add_subplot()
-        for i, (key, members) in enumerate(sorted(groups.items())):
-            odr, spi, mode, pacing, fmt = key
-            prof = _profile(members[0])
-            bauds = np.array([m.settings["usart_baud"] for m in members], dtype=float)
-            lo, hi = bauds.min(), bauds.max()
-            pad = 0.02 * (hi - lo) + 1.0
-            cx, cy, cz = _beat_curve(prof, odr, spi, mode, pacing, fmt, lo - pad, hi + pad)
-            color = f"C{i % 10}"
-            ax.plot(cx, cy, "-", lw=0.8, color=color, label=f"predicted beat, ODR {odr:g} Hz")
-            if cz.size and np.any(np.abs(cz - cy) > 0.01 * np.maximum(cy, 1e-12)):
-                ax.plot(cx, cz, ":", lw=0.9, color=color,
-                        label=f"predicted read-synchronous comb spacing, ODR {odr:g} Hz")
-            mx, my, me = [], [], []
-            for m in members:  # the PSD comb spacing, else the measured beat (torn events)
-                name = "peak_spacing" if m.metrics.get("peak_spacing") else "beat"
-                v = m.metrics.get(name)
-                if v is not None:
-                    mx.append(timing.achieved_baud(m.settings["usart_baud"],
-                                                   prof.mcu.usart_clock_hz))
-                    my.append(v)
-                    me.append(error_of(m, name))
-            if mx:
-                ax.errorbar(mx, my, yerr=np.asarray(me).T, fmt="o", ms=4, color=color,
-                            capsize=2, label=f"measured comb spacing / beat (±1σ), ODR {odr:g} Hz")
-        ax.set_xlabel("achieved USART baud [bit/s]")
-        ax.set_ylabel("comb spacing (peak interval) [Hz]")
-        ax.set_title("comb spacing vs achieved baud (sample PSD comb, else torn-event comb)")
-        ax.legend(loc="best", fontsize=6)
-        return to_svg(fig, fig.get_label())
-
-
-def swept_parameters(runs: list[RunReport]) -> list[str]:
-    """Run settings that take more than one value across the runs (excluding repeat)."""
-    keys: dict[str, set[Any]] = defaultdict(set)
-    for r in runs:
-        for k, v in r.settings.items():
-            if k not in ("repeat", "capture") and isinstance(v, int | float | str):
-                keys[k].add(v)
-    return [k for k in ("odr_hz", "usart_baud", "spi_hz", "axis", "read_mode", "pacing",
-                        "range_g", "full_res") if len(keys.get(k, ())) > 1]
+    with _figure("peaks-vs-baud", width=PAGE_WIDTH, height=5.2) as fig:
+        top, res = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": (2.2, 1.0)})
+        for i, c in enumerate(data.curves):
+            colour = f"C{i % 10}"
+            top.plot(c.baud, c.beat_hz, "-", lw=0.8, color=colour,
+                     label=f"predicted beat, {c.group}")
+            if c.comb_spacing_hz is not None:
+                top.plot(c.baud, c.comb_spacing_hz, ":", lw=0.9, color=colour,
+                         label=f"predicted read-synchronous comb spacing, {c.group}")
+            pts = [p for p in data.points if p.group == c.group]
+            if pts:
+                top.errorbar([p.baud for p in pts], [p.measured for p in pts],
+                             yerr=np.asarray([p.measured_err for p in pts]).T, fmt="o", ms=4,
+                             color=colour, capsize=2,
+                             label=f"measured comb spacing / beat (±1σ), {c.group}")
+            rp = [p for p in pts if p.ratio is not None]
+            if rp:
+                res.errorbar([p.baud for p in rp], [p.ratio for p in rp],
+                             yerr=[p.ratio_err or 0.0 for p in rp], fmt="o", ms=4, color=colour,
+                             capsize=2, label=f"measured / predicted (±1σ), {c.group}")
+        top.set_yscale("log")
+        top.set_ylabel("comb spacing [Hz]")
+        top.set_title("comb spacing vs achieved baud (sample PSD comb, else torn-event comb)")
+        ratios = [p.ratio for p in data.points if p.ratio]
+        lo = min([0.4, *(r / 1.3 for r in ratios)])
+        hi = max([2.5, *(r * 1.3 for r in ratios)])
+        res.axhline(1.0, color="0.3", lw=0.8, label="measured = predicted")
+        for k, word in ((2.0, "×2"), (0.5, "×½")):
+            res.axhline(k, color="0.5", lw=0.6, ls="--",
+                        label="a comb at ×2 or ×½ the prediction" if k == 2.0 else None)
+            res.text(1.005, k, word, transform=res.get_yaxis_transform(), fontsize=7,
+                     va="center", color="0.4")
+        res.set_yscale("log")
+        res.set_ylim(lo, hi)
+        res.set_yticks([t for t in RATIO_TICKS if lo <= t <= hi],
+                       [f"{t:g}" for t in RATIO_TICKS if lo <= t <= hi])
+        res.yaxis.set_minor_formatter(NullFormatter())
+        res.set_ylabel("measured / predicted [1]")
+        res.set_xlabel("achieved USART baud [bit/s]")
+        res.set_title("residual: measured / predicted spacing per run (predicted: "
+                      "expected_peak_spacing)", fontsize=8)
+        top.set_xlabel("achieved USART baud [bit/s]")
+        top.tick_params(labelbottom=True)
+        top.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
+        res.legend(loc="upper left", bbox_to_anchor=(1.03, 1.0), fontsize=7, frameon=False)
+        fig.subplots_adjust(hspace=0.45)
+        return to_svg(fig, fig.get_label(),
+                      adjust={"left": 0.07, "right": 0.64, "bottom": 0.1, "top": 0.93,
+                              "hspace": 0.45})
