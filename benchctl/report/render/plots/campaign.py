@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from matplotlib import colormaps
 from matplotlib.cm import ScalarMappable
-from matplotlib.colors import Normalize
+from matplotlib.colors import Normalize, to_rgba
 
 from benchctl.report.model import RunReport
 from benchctl.report.render.plots.run import _curve, _figure, error_of, reduce_for_plot, to_svg
@@ -84,11 +84,17 @@ def _linestyles(runs: Sequence[RunReport], param: str | None, params: Sequence[s
 
 
 def _overlay(runs: Sequence[RunReport], params: Sequence[str], kind: str) -> str | None:
+    """Every run's curve, coloured by the swept setting with a colour bar (and a line style per
+    combination of the other swept settings); runs of which nothing differs (≤ 10, e.g.
+    compare's A and B) each get a colour and a legend entry instead."""
     good = [r for r in runs if r.ok and kind in r.curves][:MAX_OVERLAY_RUNS]
     if len(good) < 2:
         return None
     param = sweep_param(list(good))
+    named = param is None and len(good) <= 10  # nothing swept (compare's A/B): a legend
     colours, mappable = run_colours(good, param)
+    if named:
+        colours = [to_rgba(f"C{i}") for i in range(len(good))]
     styles, style_legend = _linestyles(good, param, params)
     with _figure(f"overlay-{kind}", width=PAGE_WIDTH, height=4.2) as fig:
         ax = fig.add_subplot()
@@ -103,29 +109,36 @@ def _overlay(runs: Sequence[RunReport], params: Sequence[str], kind: str) -> str
                 if np.any(band):
                     ax.fill_between(tau[band], lo[band] * 1e6, hi[band] * 1e6, color=colour,
                                     alpha=0.18, lw=0)
-                ax.loglog(tau[ok], dev[ok] * 1e6, style, lw=0.9, color=colour)
+                ax.loglog(tau[ok], dev[ok] * 1e6, style, lw=0.9, color=colour,
+                          label=run_label(r, params) if named else None)
             else:
                 f, a = _curve(r, "psd", "f_hz", "asd_ug_rthz") or (None, None)
                 keep = f > 0
                 fx, ay = reduce_for_plot(f[keep], a[keep], 400)
-                ax.loglog(fx, ay, style, lw=0.6, color=colour)
+                ax.loglog(fx, ay, style, lw=0.6, color=colour,
+                          label=run_label(r, params) if named else None)
         what = f"colour: its {param or 'run index'}"
         if kind == "adev":
-            ax.plot([], [], "-", color="0.3", lw=0.9, label=f"a run's Allan deviation ({what})")
+            if not named:
+                ax.plot([], [], "-", color="0.3", lw=0.9,
+                        label=f"a run's Allan deviation ({what})")
             ax.fill_between([], [], [], color="0.3", alpha=0.18, lw=0,
                             label="its confidence interval (band)")
             ax.set_xlabel("τ [s]")
             ax.set_ylabel("σ(τ) [µg]")
             ax.set_title(f"Allan deviation of {len(good)} runs with confidence intervals")
         else:
-            ax.plot([], [], "-", color="0.3", lw=0.6, label=f"a run's ASD ({what})")
+            if not named:
+                ax.plot([], [], "-", color="0.3", lw=0.6, label=f"a run's ASD ({what})")
             ax.set_xlabel("frequency [Hz]")
             ax.set_ylabel("ASD [µg/√Hz]")
             ax.set_title(f"amplitude spectral density of {len(good)} runs (mean-power log bins)")
         for text, style in style_legend.items():
             ax.plot([], [], style, color="0.3", lw=0.9, label=text)
-        ax.legend(loc="upper left", bbox_to_anchor=(1.12, 1.0), fontsize=7, frameon=False)
-        colour_bar(fig, mappable, param, (0.705, 0.13, 0.013, 0.77))
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02 if named else 1.12, 1.0), fontsize=7,
+                  frameon=False)
+        if not named:
+            colour_bar(fig, mappable, param, (0.705, 0.13, 0.013, 0.77))
         return to_svg(fig, fig.get_label(),
                       adjust={"left": 0.07, "right": 0.69, "bottom": 0.13, "top": 0.9})
 
