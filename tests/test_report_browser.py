@@ -53,6 +53,14 @@ def load_page(page: Path, profile_dir: Path) -> PageLoad:
     return PageLoad(proc.stdout, console, errors)
 
 
+def _axes_of(svg_tag: str) -> list[dict]:
+    import json
+
+    m = re.search(r'data-axes="([^"]*)"', svg_tag)
+    assert m, svg_tag[:200]
+    return json.loads(m.group(1).replace("&quot;", '"').replace("&amp;", "&"))
+
+
 def test_harness_sees_console_errors_and_failed_loads(tmp_path: Path) -> None:
     """Positive control: the checks below would catch a page that logs or fetches."""
     bad = tmp_path / "bad.html"
@@ -147,11 +155,14 @@ def test_demo_report_in_chromium(tmp_path: Path) -> None:
                               capture_output=True, text=True, timeout=600, check=False)
         assert proc.returncode == 0, proc.stderr[-2000:]
     page = (out / "baud_sweep" / "latest" / "report.html").resolve()
-    probe = tmp_path / "probe.html"  # the page plus one line measuring the summary table
+    probe = tmp_path / "probe.html"  # the page plus lines measuring the summary and figures
     probe.write_text(page.read_text("utf-8").replace("</body>", (
         "<script>document.body.setAttribute('data-summary-width',"
-        "document.querySelector('table.summary').getBoundingClientRect().right)</script>"
-        "</body>")), encoding="utf-8")
+        "document.querySelector('table.summary').getBoundingClientRect().right);"
+        "var w=document.querySelector('figure[data-plot=waterfall] svg');"
+        "document.body.setAttribute('data-waterfall-width',w.getBoundingClientRect().width);"
+        "document.body.setAttribute('data-waterfall-right',w.getBoundingClientRect().right)"
+        "</script></body>")), encoding="utf-8")
     res = load_page(page, tmp_path / "profile")
     assert res.console == [] and res.errors == []
     svgs = re.findall(r"<svg[^>]*>", res.dom)
@@ -161,8 +172,32 @@ def test_demo_report_in_chromium(tmp_path: Path) -> None:
         assert m, tag[:200]
         for ax in json.loads(m.group(1).replace("&quot;", '"').replace("&amp;", "&")):
             assert re.search(r"\[[^\]]+\]", ax["x"]) and re.search(r"\[[^\]]+\]", ax["y"]), ax
-    for kind in ("overlay-adev", "overlay-asd", "comb"):
+    for tag in svgs:  # every colour bar is labelled with its unit too
+        m = re.search(r'data-colorbars="([^"]*)"', tag)
+        for label in json.loads(m.group(1).replace("&quot;", '"').replace("&amp;", "&")):
+            assert re.search(r"\[[^\]]+\]", label), label
+    for kind in ("overlay-adev", "overlay-asd", "comb", "waterfall"):
         assert f'data-plot="{kind}"' in res.dom, kind
+    # the waterfall: one raster row per run, the predicted teeth, its dB colour bar
+    fig = re.search(r'<figure class="plot" data-plot="waterfall">(.*?)</figure>', res.dom, re.S)
+    tag = re.search(r"<svg[^>]*>", fig.group(1)).group(0)
+    axes = _axes_of(tag)
+    assert axes[0]["y"] == "usart_baud [bit/s], one row per run"
+    assert axes[0]["legend"] == [
+        "predicted comb teeth: k × expected read-synchronous spacing (expected_peak_spacing)"]
+    assert "ASD [dB re 1 µg/√Hz]" in tag and "<image" in fig.group(1)
+    assert "runs 4: predicted teeth not drawn" in res.dom  # 0.62 Hz: below 3 bins
+    # comb spacing vs baud with its residual panel
+    fig = re.search(r'<figure class="plot" data-plot="beat">(.*?)</figure>', res.dom, re.S)
+    axes = _axes_of(re.search(r"<svg[^>]*>", fig.group(1)).group(0))
+    assert [a["y"] for a in axes] == ["comb spacing [Hz]", "measured / predicted [1]"]
+    assert "measured / predicted (±1σ), ODR 3200 Hz" in axes[1]["legend"]
+    # the ADEV overlay is keyed to the baud by its colour bar, with CI bands
+    fig = re.search(r'<figure class="plot" data-plot="overlay-adev">(.*?)</figure>', res.dom,
+                    re.S)
+    tag = re.search(r"<svg[^>]*>", fig.group(1)).group(0)
+    assert "usart_baud [bit/s]" in tag
+    assert "its confidence interval (band)" in _axes_of(tag)[0]["legend"]
     assert res.dom.count('data-plot="comb"') == 11
     assert 'data-simulated="yes"' in res.dom  # the simulator's data are labelled as such
     assert '<td class="t">firmware (*IDN?)</td><td class="t">benchctl-sim ' in res.dom
@@ -172,6 +207,10 @@ def test_demo_report_in_chromium(tmp_path: Path) -> None:
                           capture_output=True, text=True, timeout=120, check=False)
     width = float(re.search(r'data-summary-width="([0-9.]+)"', proc.stdout).group(1))
     assert width <= 1400, width
+    # campaign figures are sized to the page: wide, and inside the window
+    wf_width = float(re.search(r'data-waterfall-width="([0-9.]+)"', proc.stdout).group(1))
+    wf_right = float(re.search(r'data-waterfall-right="([0-9.]+)"', proc.stdout).group(1))
+    assert wf_width >= 900 and wf_right <= 1400, (wf_width, wf_right)
 
 
 def test_mismatch_campaign_report_in_chromium(tmp_path: Path) -> None:

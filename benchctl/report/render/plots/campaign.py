@@ -170,7 +170,7 @@ def noise_vs_param_svg(runs: Sequence[RunReport], param: str,
         by_unit[unit_of(m)].append(m)
     values = sorted({r.settings[param] for r in runs if param in r.settings}, key=str)
     numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
-    with _figure(f"noise-vs-{param}", width=6.4 if len(by_unit) == 1 else 7.6) as fig:
+    with _figure(f"noise-vs-{param}", width=PAGE_WIDTH, height=4.2) as fig:
         axes = fig.subplots(1, len(by_unit), squeeze=False)[0]
         for ax, (unit, metrics) in zip(axes, sorted(by_unit.items()), strict=True):
             for i, m in enumerate(metrics):
@@ -199,7 +199,8 @@ def noise_vs_param_svg(runs: Sequence[RunReport], param: str,
             ax.set_xlabel(param_label(param))
             ax.set_ylabel(f"noise term [{unit}]")
             ax.set_title(f"noise terms [{unit}] vs {param}")
-            ax.legend(loc="best", fontsize=6)
-        fig.subplots_adjust(wspace=0.35)
-        return to_svg(fig, fig.get_label())
+            ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.2), fontsize=6.5,
+                      frameon=False)  # below the panel: outside the data
+        return to_svg(fig, fig.get_label(), adjust={"left": 0.07, "right": 0.98,
+                                                    "bottom": 0.36, "top": 0.92, "wspace": 0.3})
 

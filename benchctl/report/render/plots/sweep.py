@@ -46,7 +46,7 @@ def rate_vs_odr_svg(runs: list[RunReport]) -> str | None:
         return None
     grid = np.unique(np.concatenate([odr, podr]))
     predicted = [timing.update_rate_hz(o, _profile(runs[0]).sensor.odr_clock_factor) for o in grid]
-    with _figure("rate-vs-odr") as fig:
+    with _figure("rate-vs-odr", width=PAGE_WIDTH, height=3.4) as fig:
         ax = fig.add_subplot()
         ax.plot(grid, grid, ":", color="0.5", label="nominal ODR")
         ax.plot(grid, predicted, "--", color="C2", label="predicted (profile clock factor)")
@@ -63,8 +63,9 @@ def rate_vs_odr_svg(runs: list[RunReport]) -> str | None:
         ax.set_xlabel("configured ODR [Hz]")
         ax.set_ylabel("effective update rate [Hz]")
         ax.set_title("effective update rate vs configured ODR")
-        ax.legend(loc="best", fontsize=7)
-        return to_svg(fig, fig.get_label())
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
+        return to_svg(fig, fig.get_label(),
+                      adjust={"left": 0.07, "right": 0.64, "bottom": 0.15, "top": 0.9})
 
 
 def peaks_vs_baud_svg(data: CombSweep | None) -> str | None:
@@ -72,12 +73,18 @@ def peaks_vs_baud_svg(data: CombSweep | None) -> str | None:
     spacing (its PSD comb, else the torn-event beat; ±1σ) with the profile's predicted beat
     per setup and, where reads oversample and it differs, the predicted read-synchronous comb
     spacing (dotted). Bottom (log y): measured / predicted per run (±1σ), 1 drawn, ×2 and ×½
-    marked, so a comb at a multiple of the prediction stands out. Data from
+    marked, so a comb at a multiple of the prediction stands out (no run with a ratio: the top
+    panel only). Data from
     :class:`benchctl.report.model.CombSweep`; nothing is computed here."""
-    if data is None or not data.points:
+    if data is None or not data.curves:
         return None
-    with _figure("peaks-vs-baud", width=PAGE_WIDTH, height=5.2) as fig:
-        top, res = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": (2.2, 1.0)})
+    with_ratio = any(p.ratio is not None for p in data.points)
+    with _figure("peaks-vs-baud", width=PAGE_WIDTH, height=5.2 if with_ratio else 3.6) as fig:
+        if with_ratio:
+            top, res = fig.subplots(2, 1, sharex=True,
+                                    gridspec_kw={"height_ratios": (2.2, 1.0)})
+        else:  # no run has a comb: nothing to divide, no residual panel
+            top, res = fig.add_subplot(), None
         for i, c in enumerate(data.curves):
             colour = f"C{i % 10}"
             top.plot(c.baud, c.beat_hz, "-", lw=0.8, color=colour,
@@ -92,13 +99,19 @@ def peaks_vs_baud_svg(data: CombSweep | None) -> str | None:
                              color=colour, capsize=2,
                              label=f"measured comb spacing / beat (±1σ), {c.group}")
             rp = [p for p in pts if p.ratio is not None]
-            if rp:
+            if rp and res is not None:
                 res.errorbar([p.baud for p in rp], [p.ratio for p in rp],
                              yerr=[p.ratio_err or 0.0 for p in rp], fmt="o", ms=4, color=colour,
                              capsize=2, label=f"measured / predicted (±1σ), {c.group}")
         top.set_yscale("log")
         top.set_ylabel("comb spacing [Hz]")
         top.set_title("comb spacing vs achieved baud (sample PSD comb, else torn-event comb)")
+        top.set_xlabel("achieved USART baud [bit/s]")
+        top.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
+        margins = {"left": 0.07, "right": 0.64, "bottom": 0.1 if with_ratio else 0.14,
+                   "top": 0.93 if with_ratio else 0.9, "hspace": 0.45}
+        if res is None:
+            return to_svg(fig, fig.get_label(), adjust=margins)
         ratios = [p.ratio for p in data.points if p.ratio]
         lo = min([0.4, *(r / 1.3 for r in ratios)])
         hi = max([2.5, *(r * 1.3 for r in ratios)])
@@ -117,11 +130,6 @@ def peaks_vs_baud_svg(data: CombSweep | None) -> str | None:
         res.set_xlabel("achieved USART baud [bit/s]")
         res.set_title("residual: measured / predicted spacing per run (predicted: "
                       "expected_peak_spacing)", fontsize=8)
-        top.set_xlabel("achieved USART baud [bit/s]")
         top.tick_params(labelbottom=True)
-        top.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
         res.legend(loc="upper left", bbox_to_anchor=(1.03, 1.0), fontsize=7, frameon=False)
-        fig.subplots_adjust(hspace=0.45)
-        return to_svg(fig, fig.get_label(),
-                      adjust={"left": 0.07, "right": 0.64, "bottom": 0.1, "top": 0.93,
-                              "hspace": 0.45})
+        return to_svg(fig, fig.get_label(), adjust=margins)
