@@ -157,3 +157,16 @@ def test_campaign_figures_on_the_page() -> None:
     few = campaign_figures(CampaignReport("r", "c", synthetic_report().runs[:2], {}, {}, "t"))
     assert few.waterfall is None and 'data-plot="waterfall"' not in page.render(few)
     assert isinstance(few.runs[0].psd, Series)
+
+
+def test_fit_legend_states_an_unsupported_terms_bound_once() -> None:
+    """"B ≤=378 µg" (issue 21): an upper bound reads ``B ≤ 378 µg``, never with ``=``."""
+    from benchctl.report.model import FitTerm
+    from benchctl.report.render.plots.run import fit_label
+
+    run = synthetic_run(0, 104000)
+    run.fit_terms = [FitTerm("N", 290.0, "µg/√Hz", 285.0, 295.0),
+                     FitTerm("B", None, "µg", upper_bound=378.0, supported=False)]
+    text, adequate = fit_label(run, {"chi2_per_dof": 1.2, "model_adequate": True})
+    assert text == "IEEE 952 fit: N=290 (285…295) µg/√Hz, B ≤ 378 µg; χ²/dof 1.2"
+    assert adequate and "≤=" not in text

@@ -12,6 +12,7 @@ from __future__ import annotations
 from matplotlib.ticker import NullFormatter
 
 from benchctl.report.model import MismatchCampaign, MismatchPoint
+from benchctl.report.render.plots.campaign import PAGE_WIDTH
 from benchctl.report.render.plots.run import _figure, to_svg
 
 TICKS = (0.1, 0.2, 0.3, 0.5, 1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 30.0)
@@ -45,7 +46,7 @@ def mismatch_svg(data: MismatchCampaign | None) -> str | None:
                   if any(p.quantity == q and p.as_sampled for p in data.points)]
     if not quantities:
         return None
-    with _figure("mismatch", width=6.4, height=2.4 * len(quantities)) as fig:
+    with _figure("mismatch", width=PAGE_WIDTH, height=2.4 * len(quantities)) as fig:
         axes = fig.subplots(len(quantities), 1, sharex=True, squeeze=False)[:, 0]
         for ax, q in zip(axes, quantities, strict=True):
             pts = [p for p in data.points if p.quantity == q]
@@ -64,12 +65,15 @@ def mismatch_svg(data: MismatchCampaign | None) -> str | None:
             ax.set_xlabel("read/update ratio f_r/f_u [1]")  # every panel: its unit
             ax.set_ylabel("k′/k [1]")
             ax.set_title(f"{TITLES.get(q, q)}: k′/k vs f_r/f_u", fontsize=8)
-            ax.legend(loc="best", fontsize=5)
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=6.5,
+                      frameon=False)  # outside the data
         lo = min(p.ratio for p in data.points)
         hi = max(p.ratio for p in data.points)
         ticks = [t for t in TICKS if lo / 1.5 <= t <= hi * 1.5]
         for ax in axes:
             ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
             ax.xaxis.set_minor_formatter(NullFormatter())
-        fig.subplots_adjust(hspace=0.6)
-        return to_svg(fig, fig.get_label())
+        return to_svg(fig, fig.get_label(), adjust={"left": 0.07, "right": 0.64,
+                                                    "bottom": 0.4 / fig.get_figheight(),
+                                                    "top": 1 - 0.3 / fig.get_figheight(),
+                                                    "hspace": 0.6})

@@ -214,14 +214,17 @@ INADEQUATE = "model does not describe the data"
 
 
 def fit_label(run: RunReport, attrs: dict[str, Any]) -> tuple[str, bool]:
-    """Legend text of the run's IEEE 952 fit (supported terms with their 1σ interval, χ²/dof)
-    and whether the model describes the data (attribute ``model_adequate``, else the metric)."""
+    """Legend text of the run's IEEE 952 fit (supported terms with their 1σ interval, the
+    others' upper bounds as ``B ≤ 378 µg``, χ²/dof) and whether the model describes the data
+    (attribute ``model_adequate``, else the metric)."""
     adequate = attrs.get("model_adequate")
     if adequate is None:
         adequate = run.metrics.get("fit_model_adequate") != 0
     terms = [f"{t.name}={t.value:.3g} ({t.low:.3g}…{t.high:.3g}) {t.unit}"
              if t.low is not None and t.high is not None else f"{t.name}={t.value:.3g} {t.unit}"
              for t in run.fit_terms if t.value is not None]
+    terms += [f"{t.name} ≤ {t.upper_bound:.3g} {t.unit}" for t in run.fit_terms
+              if t.value is None and t.upper_bound is not None]  # not supported: its bound
     text = "IEEE 952 fit" + (": " + ", ".join(terms) if terms else "")
     chi = attrs.get("chi2_per_dof")
     if chi is not None:
