@@ -48,8 +48,9 @@ def rate_vs_odr_svg(runs: list[RunReport]) -> str | None:
     predicted = [timing.update_rate_hz(o, _profile(runs[0]).sensor.odr_clock_factor) for o in grid]
     with _figure("rate-vs-odr", width=PAGE_WIDTH, height=3.4) as fig:
         ax = fig.add_subplot()
-        ax.plot(grid, grid, ":", color="0.5", label="nominal ODR")
-        ax.plot(grid, predicted, "--", color="C2", label="predicted (profile clock factor)")
+        one = {"marker": "_", "ms": 18, "mew": 1.2} if grid.size == 1 else {}  # a line of 1
+        ax.plot(grid, grid, ":", color="0.5", label="nominal ODR", **one)
+        ax.plot(grid, predicted, "--", color="C2", label="predicted (profile clock factor)", **one)
         if podr.size:
             ax.errorbar(podr, paper, yerr=perr, fmt="s", ms=3, mfc="none", color="C1",
                         capsize=2, label="the paper's actual update rate (integer repeats; "
