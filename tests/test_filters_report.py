@@ -55,7 +55,7 @@ def drawn(monkeypatch: pytest.MonkeyPatch) -> list[list[dict[str, Any]]]:
     """Every figure the filter plots draw: per figure, per axes, its lines (label, x, y)."""
     figs: list[list[dict[str, Any]]] = []
 
-    def capture(fig, prefix):
+    def capture(fig, prefix, adjust=None):
         figs.append([{"title": ax.get_title(), "lines": [
             (ln.get_label(), np.asarray(ln.get_xdata(), float), np.asarray(ln.get_ydata(), float),
              ln.get_linestyle()) for ln in ax.get_lines()]} for ax in fig.get_axes()])

@@ -23,8 +23,14 @@ import re
 import numpy as np
 
 from benchctl.report.model import RunReport
+from benchctl.report.render.plots.run import (
+    RUN_WIDTH,
+    _figure,
+    legend_below,
+    reduce_for_plot,
+    to_svg,
+)
 from benchctl.report.render.plots.run import _curve as _cols
-from benchctl.report.render.plots.run import _figure, reduce_for_plot, to_svg
 
 UG = 1e6
 #: group delay is drawn where |H| is at least this fraction of its low-frequency value
@@ -74,7 +80,7 @@ def filter_adev_svg(run: RunReport) -> str | None:
     idx = filter_indices(run)
     if not idx or "adev" not in run.curves:
         return None
-    with _figure(f"filter-adev-{run.run_id}", height=3.6) as fig:
+    with _figure(f"filter-adev-{run.run_id}", width=RUN_WIDTH, height=3.6) as fig:
         ax = fig.add_subplot()
         _adev_line(ax, run, "", RAW_LABEL, "C0")
         for k, i in enumerate(idx):
@@ -90,8 +96,8 @@ def filter_adev_svg(run: RunReport) -> str | None:
         ax.set_xlabel("τ [s]")
         ax.set_ylabel("σ(τ) [µg]")
         ax.set_title(f"run {run.run_id}: Allan deviation, raw vs each filter")
-        ax.legend(loc="best", fontsize=6)
-        return to_svg(fig, fig.get_label())
+        return to_svg(fig, fig.get_label(), adjust=legend_below(fig, ax, ncol=2,
+                                                                base_height=3.6))
 
 
 def filter_asd_svg(run: RunReport) -> str | None:
@@ -100,7 +106,7 @@ def filter_asd_svg(run: RunReport) -> str | None:
     raw = _cols(run, "psd", "f_hz", "asd_ug_rthz")
     if not idx or raw is None:
         return None
-    with _figure(f"filter-asd-{run.run_id}", height=3.6) as fig:
+    with _figure(f"filter-asd-{run.run_id}", width=RUN_WIDTH, height=3.6) as fig:
         ax = fig.add_subplot()
         series = [("", RAW_LABEL, "C0")] + [(f"_filter{i}", _label(run, i), f"C{(k + 1) % 10}")
                                            for k, i in enumerate(idx)]
@@ -115,8 +121,8 @@ def filter_asd_svg(run: RunReport) -> str | None:
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel("ASD [µg/√Hz]")
         ax.set_title(f"run {run.run_id}: ASD raw vs each filter (log bins, mean power)")
-        ax.legend(loc="best", fontsize=6)
-        return to_svg(fig, fig.get_label())
+        return to_svg(fig, fig.get_label(), adjust=legend_below(fig, ax, ncol=2,
+                                                                base_height=3.6))
 
 
 def _fmt(v: object, unit: str) -> str:

@@ -34,6 +34,8 @@ _RC = {
     "grid.alpha": 0.3,
 }
 MAX_PLOT_POINTS = 1500
+#: width (inches) of a run's figures with their legend below
+RUN_WIDTH = 9.6
 
 
 @contextmanager
@@ -88,6 +90,29 @@ def to_svg(fig: Figure, prefix: str, adjust: dict[str, float] | None = None) -> 
                         f'aria-label="{label}"', 1)
 
 
+#: inches of one legend row below a figure, and of the axis label above it
+LEGEND_ROW_IN = 0.15
+XLABEL_IN = 0.5
+
+
+def legend_below(fig: Figure, ax: Any, fontsize: float = 6.5, ncol: int = 1,
+                 base_height: float = 3.0) -> dict[str, float]:
+    """The axes' legend as a figure legend below the axes (outside the data), the figure
+    made taller by its rows so the axes keep their size; returns the margins for
+    :func:`to_svg`. No legend entries: the default margins."""
+    handles, labels = ax.get_legend_handles_labels()
+    if not labels:
+        return DEFAULT_ADJUST
+    rows = -(-len(labels) // ncol)
+    legend_in = rows * LEGEND_ROW_IN + 0.1
+    height = base_height + legend_in
+    fig.set_size_inches(fig.get_figwidth(), height)
+    fig.legend(handles, labels, loc="lower left", bbox_to_anchor=(0.09, 0.0), ncol=ncol,
+               fontsize=fontsize, frameon=False)
+    return {"left": 0.09, "right": 0.98, "bottom": (XLABEL_IN + legend_in) / height,
+            "top": 1 - 0.3 / height}
+
+
 def reduce_for_plot(x: np.ndarray, y: np.ndarray, n: int = MAX_PLOT_POINTS,
                     log: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """At most ~``n`` log (or linear) bins of an ASD, by mean power (level preserved)."""
@@ -98,7 +123,7 @@ def excerpt_svg(run: RunReport) -> str | None:
     """Time series excerpt (g vs s)."""
     if run.excerpt is None:
         return None
-    with _figure(f"excerpt-{run.run_id}", height=2.4) as fig:
+    with _figure(f"excerpt-{run.run_id}", width=RUN_WIDTH, height=2.4) as fig:
         ax = fig.add_subplot()
         ax.plot(run.excerpt.x, run.excerpt.y, lw=0.6, drawstyle="steps-post")
         ax.set_xlabel("time [s]")
@@ -123,7 +148,7 @@ def psd_svg(run: RunReport) -> str | None:
     f, a = full if full is not None else (run.psd.x, run.psd.y)
     keep = f > 0
     fx, ay = reduce_for_plot(f[keep], a[keep])
-    with _figure(f"psd-{run.run_id}") as fig:
+    with _figure(f"psd-{run.run_id}", width=RUN_WIDTH) as fig:
         ax = fig.add_subplot()
         ax.loglog(fx, ay, lw=0.7, label="ASD (log bins, mean power)")
         if run.peaks_hz:
@@ -139,8 +164,7 @@ def psd_svg(run: RunReport) -> str | None:
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel("ASD [µg/√Hz]")
         ax.set_title(f"run {run.run_id}: amplitude spectral density")
-        ax.legend(loc="best", fontsize=7)
-        return to_svg(fig, fig.get_label())
+        return to_svg(fig, fig.get_label(), adjust=legend_below(fig, ax, ncol=2))
 
 
 COMB_PANEL_MULTIPLES = 10.5
@@ -164,7 +188,7 @@ def comb_svg(run: RunReport) -> str | None:
     if np.count_nonzero(sel) < 8:
         return None
     fx, ay = reduce_for_plot(f[sel], a[sel], MAX_PLOT_POINTS, log=False)
-    with _figure(f"comb-{run.run_id}") as fig:
+    with _figure(f"comb-{run.run_id}", width=RUN_WIDTH) as fig:
         ax = fig.add_subplot()
         ax.plot(fx, ay, lw=0.6, label="ASD (linear bins, mean power)")
         ax.set_yscale("log")
@@ -182,8 +206,7 @@ def comb_svg(run: RunReport) -> str | None:
         ax.set_xlabel("frequency [Hz] (linear)")
         ax.set_ylabel("ASD [µg/√Hz]")
         ax.set_title(f"run {run.run_id}: ASD over the first comb multiples")
-        ax.legend(loc="best", fontsize=6)
-        return to_svg(fig, fig.get_label())
+        return to_svg(fig, fig.get_label(), adjust=legend_below(fig, ax, ncol=2))
 
 
 def torn_svg(run: RunReport) -> str | None:
@@ -194,7 +217,7 @@ def torn_svg(run: RunReport) -> str | None:
     f, p = full
     keep = f > 0
     fx, py = reduce_for_plot(f[keep], np.sqrt(p[keep]), MAX_PLOT_POINTS, log=False)
-    with _figure(f"torn-{run.run_id}") as fig:
+    with _figure(f"torn-{run.run_id}", width=RUN_WIDTH) as fig:
         ax = fig.add_subplot()
         ax.plot(fx, py ** 2, lw=0.6, label="torn-event spectrum (linear bins, mean power)")
         ax.set_yscale("log")
@@ -205,8 +228,7 @@ def torn_svg(run: RunReport) -> str | None:
         ax.set_ylabel("PSD of torn events [1/Hz]")
         ax.set_title(f"run {run.run_id}: torn-event spectrum "
                      f"({run.metrics.get('torn_reads', 0)} torn reads)")
-        ax.legend(loc="best", fontsize=7)
-        return to_svg(fig, fig.get_label())
+        return to_svg(fig, fig.get_label(), adjust=legend_below(fig, ax, ncol=2))
 
 
 #: legend text of an IEEE 952 fit whose model does not describe the data
@@ -240,7 +262,7 @@ def adev_svg(run: RunReport) -> str | None:
     if run.adev is None or run.adev.x.size == 0:
         return None
     s = run.adev
-    with _figure(f"adev-{run.run_id}") as fig:
+    with _figure(f"adev-{run.run_id}", width=RUN_WIDTH) as fig:
         ax = fig.add_subplot()
         if s.lo is not None and s.hi is not None:
             ax.fill_between(s.x, s.lo, s.hi, alpha=0.25, color="C0", label="confidence interval")
@@ -277,8 +299,7 @@ def adev_svg(run: RunReport) -> str | None:
         ax.set_xlabel("τ [s]")
         ax.set_ylabel("σ(τ) [µg]")
         ax.set_title(f"run {run.run_id}: Allan deviation")
-        ax.legend(loc="best", fontsize=6)
-        return to_svg(fig, fig.get_label())
+        return to_svg(fig, fig.get_label(), adjust=legend_below(fig, ax))
 
 
 def run_svgs(run: RunReport) -> dict[str, str]:
