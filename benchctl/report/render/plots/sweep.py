@@ -9,18 +9,12 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.ticker import NullFormatter
 
-from benchctl.bench import timing
-from benchctl.bench.config import BenchConfig, Profile
 from benchctl.report.model import CombSweep, RunReport
 from benchctl.report.render.plots.campaign import PAGE_WIDTH
 from benchctl.report.render.plots.run import _figure, error_of, to_svg
 from benchctl.report.tables import swept_parameters  # noqa: F401  (the page's name for it)
 
 RATIO_TICKS = (0.1, 0.2, 0.25, 0.5, 1.0, 2.0, 4.0, 5.0, 10.0)
-
-
-def _profile(run: RunReport) -> Profile:
-    return BenchConfig.model_validate(run.bench).profile if run.bench else Profile()
 
 
 def _points(runs: list[RunReport], x_key: str, metrics: tuple[str, ...]
@@ -39,18 +33,24 @@ def _points(runs: list[RunReport], x_key: str, metrics: tuple[str, ...]
 def rate_vs_odr_svg(runs: list[RunReport]) -> str | None:
     """Measured update rate (phase-connected fit, else the torn-event beat's; 1σ bars) and
     the paper's actual update rate (integer repeats; bars: its bound) vs configured ODR,
-    with nominal and predicted lines."""
+    with the nominal line and the runs' own predicted update rate (``predicted_update_rate``);
+    nothing is computed here."""
     odr, rate, err = _points(runs, "odr_hz", ("update_rate", "update_rate_beat"))
     podr, paper, perr = _points(runs, "odr_hz", ("actual_update_rate",))
     if not odr.size and not podr.size:
         return None
     grid = np.unique(np.concatenate([odr, podr]))
-    predicted = [timing.update_rate_hz(o, _profile(runs[0]).sensor.odr_clock_factor) for o in grid]
+    pred = sorted({(float(r.settings["odr_hz"]), float(r.metrics["predicted_update_rate"]))
+                   for r in runs if "odr_hz" in r.settings
+                   and r.metrics.get("predicted_update_rate")})  # type: ignore[arg-type]
     with _figure("rate-vs-odr", width=PAGE_WIDTH, height=3.4) as fig:
         ax = fig.add_subplot()
         one = {"marker": "_", "ms": 18, "mew": 1.2} if grid.size == 1 else {}  # a line of 1
         ax.plot(grid, grid, ":", color="0.5", label="nominal ODR", **one)
-        ax.plot(grid, predicted, "--", color="C2", label="predicted (profile clock factor)", **one)
+        if pred:
+            ax.plot([p[0] for p in pred], [p[1] for p in pred], "--", color="C2",
+                    label="predicted (the runs' bench profiles: predicted_update_rate)",
+                    **({"marker": "_", "ms": 18, "mew": 1.2} if len(pred) == 1 else {}))
         if podr.size:
             ax.errorbar(podr, paper, yerr=perr, fmt="s", ms=3, mfc="none", color="C1",
                         capsize=2, label="the paper's actual update rate (integer repeats; "
