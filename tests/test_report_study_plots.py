@@ -170,3 +170,14 @@ def test_fit_legend_states_an_unsupported_terms_bound_once() -> None:
     text, adequate = fit_label(run, {"chi2_per_dof": 1.2, "model_adequate": True})
     assert text == "IEEE 952 fit: N=290 (285…295) µg/√Hz, B ≤ 378 µg; χ²/dof 1.2"
     assert adequate and "≤=" not in text
+
+
+def test_a_categorical_sweep_gets_a_colour_bar_with_its_values() -> None:
+    runs = _adev_runs(3)
+    for r, mode in zip(runs, ("pair", "burst", "pair"), strict=True):
+        r.settings = {"read_mode": mode}
+    colours, mappable = plots_campaign.run_colours(runs, "read_mode")
+    assert colours[0] == colours[2] != colours[1]  # keyed to the value
+    assert mappable.levels == ["burst", "pair"]
+    svg = plots_campaign.overlay_adev_svg(runs, ["read_mode"])
+    assert _meta(svg, "colorbars") == ["read_mode [setting]"]
