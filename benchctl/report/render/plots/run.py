@@ -34,6 +34,8 @@ _RC = {
     "grid.alpha": 0.3,
 }
 MAX_PLOT_POINTS = 1500
+#: width (inches) of a run's figures with their legend below
+RUN_WIDTH = 9.6
 
 
 @contextmanager
@@ -51,15 +53,20 @@ def _figure(name: str, width: float = 6.4, height: float = 3.0) -> Iterator[Figu
 _ID_RE = re.compile(r'(\bid="|url\(#|href="#)([^")]+)')
 
 
-def to_svg(fig: Figure, prefix: str) -> str:
+#: the subplot margins of a figure whose legend is inside its axes
+DEFAULT_ADJUST = {"left": 0.11, "right": 0.98, "bottom": 0.15, "top": 0.9}
+
+
+def to_svg(fig: Figure, prefix: str, adjust: dict[str, float] | None = None) -> str:
     """The figure as an ``<svg>`` element (XML prolog and DOCTYPE stripped).
 
     Every element id (and each reference to one) gets ``prefix``, so several inline SVGs in
     one page never share an id. ``data-axes`` holds, per axes, its labels, title and legend
-    entries as JSON (the glyphs are paths).
+    entries as JSON (the glyphs are paths), ``data-colorbars`` the label of each colour bar.
+    ``adjust``: the subplot margins (default :data:`DEFAULT_ADJUST`; fixed: no extra draw).
     """
     buf = io.StringIO()
-    fig.subplots_adjust(left=0.11, right=0.98, bottom=0.15, top=0.9)  # fixed: no extra draw
+    fig.subplots_adjust(**(adjust or DEFAULT_ADJUST))
     fig.savefig(buf, format="svg", metadata={"Date": None})
     text = buf.getvalue()
     text = text[text.index("<svg"):]
@@ -67,13 +74,43 @@ def to_svg(fig: Figure, prefix: str) -> str:
     text = _ID_RE.sub(lambda m: f"{m.group(1)}{tag}-{m.group(2)}", text)
     # glyphs are paths: keep the axis labels and legend entries readable for tests and
     # screen readers
+    bars = [a for a in fig.get_axes() if hasattr(a, "_colorbar")]
     axes = [{"x": a.get_xlabel(), "y": a.get_ylabel(), "title": a.get_title(),
              "legend": [t.get_text() for t in a.get_legend().get_texts()]
              if a.get_legend() is not None else []}
-            for a in fig.get_axes()]
+            for a in fig.get_axes() if a not in bars]
+    for leg in fig.legends:  # a figure legend (outside the axes) belongs to the first axes
+        if axes:
+            axes[0]["legend"] += [t.get_text() for t in leg.get_texts()]
     attr = html.escape(json.dumps(axes, ensure_ascii=False), quote=True)
+    cbars = html.escape(json.dumps([b.get_ylabel() or b.get_xlabel() for b in bars],
+                                   ensure_ascii=False), quote=True)
     label = html.escape("; ".join(f"{a['title']}: {a['y']} vs {a['x']}" for a in axes), quote=True)
-    return text.replace("<svg", f'<svg data-axes="{attr}" role="img" aria-label="{label}"', 1)
+    return text.replace("<svg", f'<svg data-axes="{attr}" data-colorbars="{cbars}" role="img" '
+                        f'aria-label="{label}"', 1)
+
+
+#: inches of one legend row below a figure, and of the axis label above it
+LEGEND_ROW_IN = 0.15
+XLABEL_IN = 0.5
+
+
+def legend_below(fig: Figure, ax: Any, fontsize: float = 6.5, ncol: int = 1,
+                 base_height: float = 3.0) -> dict[str, float]:
+    """The axes' legend as a figure legend below the axes (outside the data), the figure
+    made taller by its rows so the axes keep their size; returns the margins for
+    :func:`to_svg`. No legend entries: the default margins."""
+    handles, labels = ax.get_legend_handles_labels()
+    if not labels:
+        return DEFAULT_ADJUST
+    rows = -(-len(labels) // ncol)
+    legend_in = rows * LEGEND_ROW_IN + 0.1
+    height = base_height + legend_in
+    fig.set_size_inches(fig.get_figwidth(), height)
+    fig.legend(handles, labels, loc="lower left", bbox_to_anchor=(0.09, 0.0), ncol=ncol,
+               fontsize=fontsize, frameon=False)
+    return {"left": 0.09, "right": 0.98, "bottom": (XLABEL_IN + legend_in) / height,
+            "top": 1 - 0.3 / height}
 
 
 def reduce_for_plot(x: np.ndarray, y: np.ndarray, n: int = MAX_PLOT_POINTS,
@@ -86,7 +123,7 @@ def excerpt_svg(run: RunReport) -> str | None:
     """Time series excerpt (g vs s)."""
     if run.excerpt is None:
         return None
-    with _figure(f"excerpt-{run.run_id}", height=2.4) as fig:
+    with _figure(f"excerpt-{run.run_id}", width=RUN_WIDTH, height=2.4) as fig:
         ax = fig.add_subplot()
         ax.plot(run.excerpt.x, run.excerpt.y, lw=0.6, drawstyle="steps-post")
         ax.set_xlabel("time [s]")
@@ -111,7 +148,7 @@ def psd_svg(run: RunReport) -> str | None:
     f, a = full if full is not None else (run.psd.x, run.psd.y)
     keep = f > 0
     fx, ay = reduce_for_plot(f[keep], a[keep])
-    with _figure(f"psd-{run.run_id}") as fig:
+    with _figure(f"psd-{run.run_id}", width=RUN_WIDTH) as fig:
         ax = fig.add_subplot()
         ax.loglog(fx, ay, lw=0.7, label="ASD (log bins, mean power)")
         if run.peaks_hz:
@@ -127,8 +164,7 @@ def psd_svg(run: RunReport) -> str | None:
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel("ASD [µg/√Hz]")
         ax.set_title(f"run {run.run_id}: amplitude spectral density")
-        ax.legend(loc="best", fontsize=7)
-        return to_svg(fig, fig.get_label())
+        return to_svg(fig, fig.get_label(), adjust=legend_below(fig, ax, ncol=2))
 
 
 COMB_PANEL_MULTIPLES = 10.5
@@ -152,7 +188,7 @@ def comb_svg(run: RunReport) -> str | None:
     if np.count_nonzero(sel) < 8:
         return None
     fx, ay = reduce_for_plot(f[sel], a[sel], MAX_PLOT_POINTS, log=False)
-    with _figure(f"comb-{run.run_id}") as fig:
+    with _figure(f"comb-{run.run_id}", width=RUN_WIDTH) as fig:
         ax = fig.add_subplot()
         ax.plot(fx, ay, lw=0.6, label="ASD (linear bins, mean power)")
         ax.set_yscale("log")
@@ -170,8 +206,7 @@ def comb_svg(run: RunReport) -> str | None:
         ax.set_xlabel("frequency [Hz] (linear)")
         ax.set_ylabel("ASD [µg/√Hz]")
         ax.set_title(f"run {run.run_id}: ASD over the first comb multiples")
-        ax.legend(loc="best", fontsize=6)
-        return to_svg(fig, fig.get_label())
+        return to_svg(fig, fig.get_label(), adjust=legend_below(fig, ax, ncol=2))
 
 
 def torn_svg(run: RunReport) -> str | None:
@@ -182,7 +217,7 @@ def torn_svg(run: RunReport) -> str | None:
     f, p = full
     keep = f > 0
     fx, py = reduce_for_plot(f[keep], np.sqrt(p[keep]), MAX_PLOT_POINTS, log=False)
-    with _figure(f"torn-{run.run_id}") as fig:
+    with _figure(f"torn-{run.run_id}", width=RUN_WIDTH) as fig:
         ax = fig.add_subplot()
         ax.plot(fx, py ** 2, lw=0.6, label="torn-event spectrum (linear bins, mean power)")
         ax.set_yscale("log")
@@ -193,8 +228,7 @@ def torn_svg(run: RunReport) -> str | None:
         ax.set_ylabel("PSD of torn events [1/Hz]")
         ax.set_title(f"run {run.run_id}: torn-event spectrum "
                      f"({run.metrics.get('torn_reads', 0)} torn reads)")
-        ax.legend(loc="best", fontsize=7)
-        return to_svg(fig, fig.get_label())
+        return to_svg(fig, fig.get_label(), adjust=legend_below(fig, ax, ncol=2))
 
 
 #: legend text of an IEEE 952 fit whose model does not describe the data
@@ -202,14 +236,17 @@ INADEQUATE = "model does not describe the data"
 
 
 def fit_label(run: RunReport, attrs: dict[str, Any]) -> tuple[str, bool]:
-    """Legend text of the run's IEEE 952 fit (supported terms with their 1σ interval, χ²/dof)
-    and whether the model describes the data (attribute ``model_adequate``, else the metric)."""
+    """Legend text of the run's IEEE 952 fit (supported terms with their 1σ interval, the
+    others' upper bounds as ``B ≤ 378 µg``, χ²/dof) and whether the model describes the data
+    (attribute ``model_adequate``, else the metric)."""
     adequate = attrs.get("model_adequate")
     if adequate is None:
         adequate = run.metrics.get("fit_model_adequate") != 0
     terms = [f"{t.name}={t.value:.3g} ({t.low:.3g}…{t.high:.3g}) {t.unit}"
              if t.low is not None and t.high is not None else f"{t.name}={t.value:.3g} {t.unit}"
              for t in run.fit_terms if t.value is not None]
+    terms += [f"{t.name} ≤ {t.upper_bound:.3g} {t.unit}" for t in run.fit_terms
+              if t.value is None and t.upper_bound is not None]  # not supported: its bound
     text = "IEEE 952 fit" + (": " + ", ".join(terms) if terms else "")
     chi = attrs.get("chi2_per_dof")
     if chi is not None:
@@ -225,7 +262,7 @@ def adev_svg(run: RunReport) -> str | None:
     if run.adev is None or run.adev.x.size == 0:
         return None
     s = run.adev
-    with _figure(f"adev-{run.run_id}") as fig:
+    with _figure(f"adev-{run.run_id}", width=RUN_WIDTH) as fig:
         ax = fig.add_subplot()
         if s.lo is not None and s.hi is not None:
             ax.fill_between(s.x, s.lo, s.hi, alpha=0.25, color="C0", label="confidence interval")
@@ -262,8 +299,7 @@ def adev_svg(run: RunReport) -> str | None:
         ax.set_xlabel("τ [s]")
         ax.set_ylabel("σ(τ) [µg]")
         ax.set_title(f"run {run.run_id}: Allan deviation")
-        ax.legend(loc="best", fontsize=6)
-        return to_svg(fig, fig.get_label())
+        return to_svg(fig, fig.get_label(), adjust=legend_below(fig, ax))
 
 
 def run_svgs(run: RunReport) -> dict[str, str]:
