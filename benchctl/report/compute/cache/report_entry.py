@@ -110,7 +110,7 @@ def slim(report: CampaignReport) -> CampaignReport:
     curves, the campaign text): what the terminal table and notes print is kept."""
     runs = [dataclasses.replace(r, excerpt=None, psd=None, adev=None, adev_fits={},
                                 curves={}, svgs={}, campaign_text="") for r in report.runs]
-    return dataclasses.replace(report, runs=runs, mismatch=None)
+    return dataclasses.replace(report, runs=runs, mismatch=None, waterfall=None, comb_sweep=None)
 
 
 @dataclass
