@@ -10,57 +10,35 @@ from __future__ import annotations
 import json
 import shutil
 import zipfile
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from cache_support import N, count_analyses, fix_clock, small_campaign
 from cli_helpers import run_cli
-from test_report_fixtures import make_results_dir, make_run_file
+from test_report_fixtures import make_run_file
 
 from benchctl.report import service
-from benchctl.report.compute import analyse
 from benchctl.report.compute.cache import codec, key, store
 from benchctl.report.model import FitTerm, RunReport, Series, Uncertainty
-
-N = 40_000
-FIXED = datetime(2026, 12, 22, 12, 0, 0, tzinfo=UTC)
-
-
-class _FixedClock:
-    @staticmethod
-    def now(tz: Any = None) -> datetime:
-        return FIXED
 
 
 @pytest.fixture(autouse=True)
 def _fixed_clock(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(service, "datetime", _FixedClock)
+    fix_clock(monkeypatch)
 
 
 @pytest.fixture
 def analyses(monkeypatch: pytest.MonkeyPatch) -> list[str]:
-    """The run ids analysed (appended by the wrapped analysis entry point)."""
-    seen: list[str] = []
-    real = analyse.analyse_run
-
-    def counting(base: RunReport, *args: Any, **kw: Any) -> RunReport:
-        seen.append(base.run_id)
-        return real(base, *args, **kw)
-
-    monkeypatch.setattr(analyse, "analyse_run", counting)
-    return seen
+    """The run ids analysed."""
+    return count_analyses(monkeypatch)
 
 
 @pytest.fixture(scope="module")
 def template(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A results directory whose cache a cold report filled."""
-    d = make_results_dir(tmp_path_factory.mktemp("cache") / "results", [
-        {"n_frames": N, "baud": 104000},
-        {"n_frames": N, "baud": 105000, "seed": 1, "torn_fraction": 0.01},
-        {"n_frames": 10, "status": "failed", "error": "device did not answer PING"},
-    ])
+    d = small_campaign(tmp_path_factory.mktemp("cache") / "results")
     report, _ = service.build_report(d, jobs=1)
     assert report.cache is not None and report.cache["reused"] == 0
     return d

@@ -16,58 +16,36 @@ import os
 import shutil
 import subprocess
 import sys
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 import pytest
+from cache_support import count_analyses, fix_clock, small_campaign
 from cli_helpers import run_cli
-from test_report_fixtures import make_results_dir
 
 from benchctl.report import service
-from benchctl.report.compute import analyse
 from benchctl.report.compute.cache import codec, report_entry, store
 from benchctl.report.render.terminal import print_report
 
-N = 40_000
 FILES = report_entry.FILES
-FIXED = datetime(2026, 12, 22, 12, 0, 0, tzinfo=UTC)
 CURRENT = "report: cache: report current"
-
-
-class _FixedClock:
-    @staticmethod
-    def now(tz: Any = None) -> datetime:
-        return FIXED
 
 
 @pytest.fixture(autouse=True)
 def _fixed_clock(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(service, "datetime", _FixedClock)
+    fix_clock(monkeypatch)
 
 
 @pytest.fixture
 def analyses(monkeypatch: pytest.MonkeyPatch) -> list[str]:
-    """The run ids analysed (appended by the wrapped analysis entry point)."""
-    seen: list[str] = []
-    real = analyse.analyse_run
-
-    def counting(base: Any, *args: Any, **kw: Any) -> Any:
-        seen.append(base.run_id)
-        return real(base, *args, **kw)
-
-    monkeypatch.setattr(analyse, "analyse_run", counting)
-    return seen
+    """The run ids analysed."""
+    return count_analyses(monkeypatch)
 
 
 @pytest.fixture(scope="module")
 def template(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A results directory whose run cache a first report filled."""
-    d = make_results_dir(tmp_path_factory.mktemp("current") / "results", [
-        {"n_frames": N, "baud": 104000},
-        {"n_frames": N, "baud": 105000, "seed": 1, "torn_fraction": 0.01},
-        {"n_frames": 10, "status": "failed", "error": "device did not answer PING"},
-    ])
+    d = small_campaign(tmp_path_factory.mktemp("current") / "results")
     service.build_report(d, jobs=1)
     return d
 

@@ -135,6 +135,18 @@ class RunReport:
         """True when the run was captured completely and analysed."""
         return self.status == "complete" and self.error is None
 
+    def error_bar(self, metric: str) -> tuple[float, float]:
+        """(below, above) the metric's value of its uncertainty (1σ standard error, interval
+        or bound), in the metric's unit, for error bars; (0, 0) without one."""
+        v, u = self.metrics.get(metric), self.uncertainty.get(metric)
+        if v is None or u is None:
+            return 0.0, 0.0
+        if u.kind == "stderr" and u.stderr is not None:
+            return u.stderr, u.stderr
+        if u.low is not None and u.high is not None:
+            return max(float(v) - u.low, 0.0), max(u.high - float(v), 0.0)
+        return 0.0, 0.0
+
 
 @dataclass(frozen=True)
 class ExpectationResult:

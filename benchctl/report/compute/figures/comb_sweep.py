@@ -33,18 +33,6 @@ def _profile(run: RunReport) -> Profile:
     return BenchConfig.model_validate(run.bench).profile if run.bench else Profile()
 
 
-def _err(run: RunReport, metric: str) -> tuple[float, float]:
-    """(below, above) of the metric's 1σ standard error or interval; (0, 0) without one."""
-    v, u = run.metrics.get(metric), run.uncertainty.get(metric)
-    if v is None or u is None:
-        return 0.0, 0.0
-    if u.kind == "stderr" and u.stderr is not None:
-        return u.stderr, u.stderr
-    if u.low is not None and u.high is not None:
-        return max(float(v) - u.low, 0.0), max(u.high - float(v), 0.0)
-    return 0.0, 0.0
-
-
 def _curve(group: str, profile: Profile, key: tuple[Any, ...], lo: float, hi: float
            ) -> CombCurve:
     odr, spi, mode, pacing, fmt = key
@@ -86,7 +74,7 @@ def _point(run: RunReport, group: str, profile: Profile, key: tuple[Any, ...]
             if p is not None and p.comb_spacing_hz > 0:
                 predicted, p_metric = p.comb_spacing_hz, "predicted comb spacing (profile)"
     ratio = ratio_err = None
-    err = _err(run, name)
+    err = run.error_bar(name)
     if predicted:
         ratio = measured / predicted
         ratio_err = max(err) / predicted

@@ -17,7 +17,7 @@ from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize, to_rgba
 
 from benchctl.report.model import RunReport
-from benchctl.report.render.plots.run import _curve, _figure, error_of, reduce_for_plot, to_svg
+from benchctl.report.render.plots.run import _curve, _figure, reduce_for_plot, to_svg
 from benchctl.report.tables import sweep_param
 
 #: units of the sweep axes, for axis labels ("setting" for categorical ones)
@@ -183,7 +183,7 @@ def noise_vs_param_svg(runs: Sequence[RunReport], param: str,
                     if v is not None:
                         xs.append(x)
                         ys.append(v)
-                        es.append(error_of(r, m))
+                        es.append(r.error_bar(m))
                     elif u is not None and u.upper_bound is not None:
                         bx.append(x)
                         by.append(u.upper_bound)

@@ -157,7 +157,7 @@ def psd_svg(run: RunReport) -> str | None:
             ax.plot(pk, amp, "v", ms=4, color="C3", label=f"detected lines ({pk.size})")
         nd = run.metrics.get("noise_density")
         if nd:
-            lo, hi = error_of(run, "noise_density")
+            lo, hi = run.error_bar("noise_density")
             band = f" ({nd - lo:.4g}…{nd + hi:.4g})" if lo or hi else ""
             ax.axhline(nd, color="0.4", ls=":", lw=0.8,
                        label=f"noise density {nd:.4g}{band} µg/√Hz")
@@ -307,16 +307,3 @@ def run_svgs(run: RunReport) -> dict[str, str]:
     out = {"excerpt": excerpt_svg(run), "psd": psd_svg(run), "comb": comb_svg(run),
            "torn": torn_svg(run), "adev": adev_svg(run)}
     return {k: v for k, v in out.items() if v}
-
-
-def error_of(run: RunReport, metric: str) -> tuple[float, float]:
-    """(below, above) the metric's value of its uncertainty (1σ standard error, interval or
-    bound) for error bars; (0, 0) without one."""
-    v, u = run.metrics.get(metric), run.uncertainty.get(metric)
-    if v is None or u is None:
-        return 0.0, 0.0
-    if u.kind == "stderr" and u.stderr is not None:
-        return u.stderr, u.stderr
-    if u.low is not None and u.high is not None:
-        return max(float(v) - u.low, 0.0), max(u.high - float(v), 0.0)
-    return 0.0, 0.0

@@ -11,7 +11,7 @@ from matplotlib.ticker import NullFormatter
 
 from benchctl.report.model import CombSweep, RunReport
 from benchctl.report.render.plots.campaign import PAGE_WIDTH
-from benchctl.report.render.plots.run import _figure, error_of, to_svg
+from benchctl.report.render.plots.run import _figure, to_svg
 from benchctl.report.tables import swept_parameters  # noqa: F401  (the page's name for it)
 
 RATIO_TICKS = (0.1, 0.2, 0.25, 0.5, 1.0, 2.0, 4.0, 5.0, 10.0)
@@ -26,7 +26,7 @@ def _points(runs: list[RunReport], x_key: str, metrics: tuple[str, ...]
         if name is not None and x_key in r.settings:
             xs.append(float(r.settings[x_key]))
             ys.append(float(r.metrics[name]))  # type: ignore[arg-type]
-            es.append(error_of(r, name))
+            es.append(r.error_bar(name))
     return np.asarray(xs), np.asarray(ys), np.asarray(es, dtype=float).reshape(-1, 2).T
 
 
