@@ -40,7 +40,9 @@ def runs() -> list[RunReport]:
                       settings={"usart_baud": baud, "read_mode": "pair"},
                       metrics={"noise_density": rec.noise_density_ug_rthz,
                                "peak_spacing": spacing, "bias_instability": 50.0 + i,
-                               "adev_min": 40.0 + i, "torn_reads": 12})
+                               "adev_min": 40.0 + i, "torn_reads": 12,
+                               "velocity_random_walk": 200.0 + i,
+                               "white_noise_density": (200.0 + i) * 2**0.5})
         r.curves = cv.recording_curves(rec)
         r.curves["torn_psd"] = cv.Curve({"f_hz": rec.psd.freq_hz,
                                          "psd_per_hz": rec.psd.psd_g2_hz * 1e3},
@@ -81,5 +83,9 @@ def test_campaign_overlays_and_noise_panels(runs) -> None:
     assert len(axes) == 2  # µg/√Hz and µg apart
     assert {ax["y"] for ax in axes} == {"noise term [µg/√Hz]", "noise term [µg]"}
     assert all(ax["x"] == "usart_baud [bit/s]" for ax in axes)
+    [density] = [ax for ax in axes if ax["y"] == "noise term [µg/√Hz]"]
+    # the band density beside the fit's one-sided white density (N·√2), never N (√2 apart)
+    assert {"noise_density", "white_noise_density"} <= set(density["legend"])
+    assert "velocity_random_walk" not in density["legend"]
     cat = _axes(plots_campaign.noise_vs_param_svg(runs, "read_mode", unit_of))
     assert all(ax["x"] == "read_mode [setting]" for ax in cat)

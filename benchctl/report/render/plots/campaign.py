@@ -22,7 +22,10 @@ from benchctl.report.tables import sweep_param
 
 #: units of the sweep axes, for axis labels ("setting" for categorical ones)
 PARAM_UNITS = {"odr_hz": "Hz", "usart_baud": "bit/s", "spi_hz": "Hz", "range_g": "g"}
-NOISE_METRICS = ("noise_density", "velocity_random_walk", "bias_instability", "adev_min",
+#: the noise terms drawn vs a swept setting: the band density beside the white density of the
+#: fit (one-sided, N·√2: the same convention, so the µg/√Hz panel compares like with like; N
+#: itself is √2 below both and is in the run tables)
+NOISE_METRICS = ("noise_density", "white_noise_density", "bias_instability", "adev_min",
                  "acceleration_random_walk")
 MAX_OVERLAY_RUNS = 40
 #: width (inches) of a campaign figure: the page's (1200 px at 96 px/in ≈ 12.5 in, less margins)
