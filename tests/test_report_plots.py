@@ -89,3 +89,14 @@ def test_campaign_overlays_and_noise_panels(runs) -> None:
     assert "velocity_random_walk" not in density["legend"]
     cat = _axes(plots_campaign.noise_vs_param_svg(runs, "read_mode", unit_of))
     assert all(ax["x"] == "read_mode [setting]" for ax in cat)
+
+
+def test_the_excerpt_marks_its_torn_reads(runs) -> None:
+    """Torn reads inside the excerpt are marked (and counted in the legend); none: no marks."""
+    r = runs[0]
+    assert "torn" not in " ".join(_axes(plots.excerpt_svg(r))[0].get("legend", []))
+    marked = RunReport(path="x", run_id="x", index=0, status="complete", excerpt=r.excerpt,
+                       excerpt_torn_s=[float(r.excerpt.x[10]), float(r.excerpt.x[200])])
+    [ax] = _axes(plots.excerpt_svg(marked))
+    assert "torn reads (2 in the excerpt)" in ax["legend"]
+    assert UNIT.search(ax["x"]) and UNIT.search(ax["y"])

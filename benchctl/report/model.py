@@ -104,6 +104,8 @@ class RunReport:
     caveats: dict[str, list[str]] = field(default_factory=dict)
     #: time-series excerpt: x = time in s, y = acceleration in g
     excerpt: Series | None = None
+    #: the torn reads inside the excerpt (times in s, as its x), for marking them
+    excerpt_torn_s: list[float] = field(default_factory=list)
     #: amplitude spectral density: x = frequency in Hz, y = µg/√Hz
     psd: Series | None = None
     peaks_hz: list[float] = field(default_factory=list)

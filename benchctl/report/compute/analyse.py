@@ -97,6 +97,8 @@ def analyse_run(base: RunReport, run: RunData, decoded: DecodedRun,
         m["predicted_update_rate"] = pred.update_rate_hz
     _rate_error(base, adxl346.nominal_odr_hz(spec.odr_hz))
     n = min(EXCERPT_SAMPLES, decoded.samples.size)
+    torn = np.asarray(ra.torn.indices, dtype=np.int64)  # sorted sample indices
+    base.excerpt_torn_s = [float(i) / ra.frame_rate_hz for i in torn[torn < n]]
     base.excerpt = Series(np.arange(n) / ra.frame_rate_hz,
                           decoded.samples[:n].astype(np.float64) / lsb_per_g)
     return base

@@ -120,12 +120,21 @@ def reduce_for_plot(x: np.ndarray, y: np.ndarray, n: int = MAX_PLOT_POINTS,
 
 
 def excerpt_svg(run: RunReport) -> str | None:
-    """Time series excerpt (g vs s)."""
+    """Time series excerpt (g vs s) with its torn reads marked (the samples the analysis
+    flagged as read across an update: the repair replaces them)."""
     if run.excerpt is None:
         return None
     with _figure(f"excerpt-{run.run_id}", width=RUN_WIDTH, height=2.4) as fig:
         ax = fig.add_subplot()
-        ax.plot(run.excerpt.x, run.excerpt.y, lw=0.6, drawstyle="steps-post")
+        ax.plot(run.excerpt.x, run.excerpt.y, lw=0.6, drawstyle="steps-post",
+                label="samples as read")
+        if run.excerpt_torn_s:
+            x = np.asarray(run.excerpt.x, dtype=float)
+            k = np.searchsorted(x, np.asarray(run.excerpt_torn_s), side="left").clip(0, x.size - 1)
+            ax.plot(x[k], np.asarray(run.excerpt.y, dtype=float)[k], "x", ms=4, color="C3",
+                    label=f"torn reads ({len(k)} in the excerpt)")
+            ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.3), fontsize=7, frameon=False,
+                      ncol=2)
         ax.set_xlabel("time [s]")
         ax.set_ylabel(f"{run.settings.get('axis', '')} acceleration [g]")
         ax.set_title(f"run {run.run_id}: time-series excerpt")
