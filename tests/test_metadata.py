@@ -77,6 +77,9 @@ def test_metadata_is_stored_reported_and_selectable(
     for f in files:  # --md over the campaign's; numbers stay numbers
         assert read_run(f).metadata == {"operator": "Bob", "temperature_c": 23.5,
                                         "dut": "SN-0042", "fixture": 7, "note": "after lunch"}
+    start = [json.loads(x) for x in (run_dir / "journal.jsonl").read_text().splitlines()
+             if '"campaign_start"' in x]
+    assert start[-1]["metadata"]["operator"] == "Bob" and start[-1]["metadata"]["fixture"] == 7
     ds = benchctl.open_run(files[0])  # the Python API carries it too (docs/api.md)
     assert ds.attrs["metadata_fixture"] == 7 and ds.attrs["metadata_operator"] == "Bob"
     assert ds.attrs["bench_kind"] == "simulated" and ds.attrs["simulated"] == 1

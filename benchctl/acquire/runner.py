@@ -314,7 +314,7 @@ def _run(opts: RunOptions, reporter: Reporter,
             campaign_sha256=loaded.sha256, benches=bench_info,
             benchctl_version=benchctl.__version__, pid=os.getpid(), host=socket.gethostname(),
             runs=len(plan), resume=resuming, force=opts.force, changes=changes,
-            already_complete=len(done), labgrid=places,
+            already_complete=len(done), labgrid=places, metadata=cc["metadata"],
         ))
         ctx = ExecContext(
             run_dir=rd, journal=journal, backend=backend, policy=opts.policy,
