@@ -24,6 +24,7 @@ from test_firmware_support import (
 
 from benchctl.bench import adxl346
 from benchctl.bench.protocol import decode_frames
+from benchctl.bench.session import BAUD_SETTLE_S
 
 pytestmark = pytest.mark.firmware
 
@@ -200,6 +201,11 @@ def test_plain_image_register_trace(tmp_path: Path) -> None:
         # a BAUD and an SPI change touch only USART1/SPI1 (no RCC/GPIO/AFIO write)
         n = len(q.unimp_writes())
         assert cmd(q.ser, "BAUD 57600") == f"OK {round(8e6 / 139)} BRR=0x{139:04X}"
+        # the protocol's step 3 (docs/protocol.md, Baud switch): the host waits >= 20 ms before
+        # its first line at the new rate; bytes that reach the device before it switched are
+        # discarded with its line buffer (sent at once, "SPI 1000000" lost its head 1 in ~20)
+        time.sleep(BAUD_SETTLE_S)
+        q.ser.reset_input_buffer()
         assert cmd(q.ser, "SPI 1000000") == "OK 1000000"  # confirms the switch (socket://)
         assert cmd(q.ser, "SPI?") == "OK 1000000"
         assert q.monitor.read_word(USART1_BRR) == round(8e6 / 57600)
