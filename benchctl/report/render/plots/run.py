@@ -133,12 +133,13 @@ def excerpt_svg(run: RunReport) -> str | None:
             k = np.searchsorted(x, np.asarray(run.excerpt_torn_s), side="left").clip(0, x.size - 1)
             ax.plot(x[k], np.asarray(run.excerpt.y, dtype=float)[k], "x", ms=4, color="C3",
                     label=f"torn reads ({len(k)} in the excerpt)")
-            ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.3), fontsize=7, frameon=False,
-                      ncol=2)
         ax.set_xlabel("time [s]")
         ax.set_ylabel(f"{run.settings.get('axis', '')} acceleration [g]")
         ax.set_title(f"run {run.run_id}: time-series excerpt")
-        return to_svg(fig, fig.get_label())
+        if not run.excerpt_torn_s:
+            return to_svg(fig, fig.get_label())
+        # the legend below the axes (outside the data), the figure taller by its row
+        return to_svg(fig, fig.get_label(), adjust=legend_below(fig, ax, ncol=2, base_height=2.4))
 
 
 def _curve(run: RunReport, name: str, *cols: str) -> list[np.ndarray] | None:
